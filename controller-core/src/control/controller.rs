@@ -1,0 +1,219 @@
+//! The stateful controller: one `step` per servo tick (inputs validated, state kept).
+
+use super::config::{ControllerConfig, ModelKnowledge};
+use super::law::{evaluate, Evaluation, Flags};
+use crate::error::{ConfigError, Input, StepError};
+use crate::model::params::ParameterVector;
+use crate::scalar::Real;
+use crate::subtask::SubTask;
+use crate::trajectory::{DesiredSample, Trajectory};
+use nalgebra::{Vector2, Vector3};
+
+/// What a step returns: the torque to apply and what the law saw.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepOutput<T: Real> {
+    /// τ, clipped to the torque limits, N·m.
+    pub torque: Vector3<T>,
+    /// e = x_d − x, m.
+    pub task_error: Vector2<T>,
+    /// r, rad/s.
+    pub filtered_error: Vector3<T>,
+    /// y_s (0 without a sub-task).
+    pub subtask_value: T,
+    /// det(JJᵀ), m⁴.
+    pub manipulability_sq: T,
+    /// Singularity, degeneracy, saturation and adaptation flags.
+    pub flags: Flags,
+}
+
+/// The exact-model (17) or adaptive (34)–(35) task-space controller with null-space input.
+#[derive(Clone, Debug)]
+pub struct Controller<T: Real, S> {
+    config: ControllerConfig<T>,
+    subtask: S,
+    /// φ for the exact-model law, φ̂ for the adaptive one.
+    parameters: ParameterVector<T>,
+}
+
+impl<T: Real, S: SubTask<T>> Controller<T, S> {
+    /// Validates `config` and builds the controller (φ̂ = φ̂(0) for the adaptive law).
+    pub fn new(config: ControllerConfig<T>, subtask: S) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let parameters = match &config.model {
+            ModelKnowledge::Exact(p) => p.to_vector(),
+            ModelKnowledge::Adaptive(a) => a.initial_estimate,
+        };
+        Ok(Self {
+            config,
+            subtask,
+            parameters,
+        })
+    }
+
+    /// The configuration in force.
+    pub fn config(&self) -> &ControllerConfig<T> {
+        &self.config
+    }
+
+    /// φ (exact model) or the current estimate φ̂ (adaptive).
+    pub fn parameters(&self) -> &ParameterVector<T> {
+        &self.parameters
+    }
+
+    /// Sets φ̂ (e.g. restored from flash). Rejected, with φ̂ unchanged, if non-finite or
+    /// outside the configured bounds.
+    pub fn set_parameters(&mut self, phi: ParameterVector<T>) -> Result<(), ConfigError> {
+        if !phi.iter().all(|v| v.finite()) {
+            return Err(ConfigError::NotFinite("parameters"));
+        }
+        if let ModelKnowledge::Adaptive(a) = &self.config.model {
+            if let Some(b) = &a.bounds {
+                if phi
+                    .iter()
+                    .zip(b.lower.iter())
+                    .zip(b.upper.iter())
+                    .any(|((x, lo), hi)| x < lo || x > hi)
+                {
+                    return Err(ConfigError::Inconsistent("parameters"));
+                }
+            }
+        }
+        self.parameters = phi;
+        Ok(())
+    }
+
+    /// Checks a measurement and a desired sample against the configured ranges.
+    pub fn validate_inputs(
+        &self,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<(), StepError> {
+        let c = &self.config;
+        let within = |v: &Vector3<T>, limit: T, input: Input| {
+            if !v.iter().all(|x| x.finite()) {
+                Err(StepError::NonFinite(input))
+            } else if v.iter().any(|x| x.abs() > limit) {
+                Err(StepError::OutOfRange(input))
+            } else {
+                Ok(())
+            }
+        };
+        within(theta, c.max_abs_joint_angle, Input::JointPosition)?;
+        within(theta_dot, c.max_joint_velocity, Input::JointVelocity)?;
+        let norm_within = |v: &Vector2<T>, limit: T, input: Input| {
+            if !(v.x.finite() && v.y.finite()) {
+                Err(StepError::NonFinite(input))
+            } else if v.norm_squared() > limit * limit {
+                Err(StepError::OutOfRange(input))
+            } else {
+                Ok(())
+            }
+        };
+        norm_within(&desired.position, c.max_desired_position, Input::DesiredPosition)?;
+        norm_within(&desired.velocity, c.max_desired_velocity, Input::DesiredVelocity)?;
+        norm_within(
+            &desired.acceleration,
+            c.max_desired_acceleration,
+            Input::DesiredAcceleration,
+        )?;
+        Ok(())
+    }
+
+    /// Evaluates the law at `phi` without changing any state (used by continuous-time
+    /// simulation, where φ̂ is part of the ODE state).
+    pub fn evaluate_with(
+        &self,
+        phi: &ParameterVector<T>,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<Evaluation<T>, StepError> {
+        self.validate_inputs(theta, theta_dot, desired)?;
+        if !phi.iter().all(|v| v.finite()) {
+            return Err(StepError::Numerical);
+        }
+        let ev = evaluate(&self.config, &self.subtask, phi, theta, theta_dot, desired);
+        let finite =
+            ev.torque.iter().all(|v| v.finite()) && ev.regressor_transpose_r.iter().all(|v| v.finite());
+        if finite {
+            Ok(ev)
+        } else {
+            Err(StepError::Numerical)
+        }
+    }
+
+    /// φ̂̇ = Γ Yᵀ r (35); zero for the exact-model law.
+    pub fn parameter_rate(&self, ev: &Evaluation<T>) -> ParameterVector<T> {
+        match &self.config.model {
+            ModelKnowledge::Exact(_) => ParameterVector::zeros(),
+            ModelKnowledge::Adaptive(a) => a.gamma.component_mul(&ev.regressor_transpose_r),
+        }
+    }
+
+    /// τ clipped to the torque limits, and whether it was clipped.
+    pub fn saturate(&self, torque: &Vector3<T>) -> (Vector3<T>, bool) {
+        let l = &self.config.torque_limit;
+        let clip = |v: T, lim: T| v.max(-lim).min(lim);
+        let out = Vector3::new(clip(torque.x, l[0]), clip(torque.y, l[1]), clip(torque.z, l[2]));
+        (out, out != *torque)
+    }
+
+    /// One servo tick: validates the inputs, evaluates the law with the current φ̂, clips τ,
+    /// and advances φ̂ by one sample period.
+    ///
+    /// The update (35) is discretised by forward Euler, φ̂ₖ₊₁ = φ̂ₖ + T_s Γ Yₖᵀ rₖ: τₖ uses
+    /// only data available at sample k (what a zero-order hold applies), costs one
+    /// multiply-add per parameter, and is accurate because φ̂ moves slowly compared with
+    /// the servo rate. On any error nothing is changed.
+    pub fn step(
+        &mut self,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<StepOutput<T>, StepError> {
+        let ev = self.evaluate_with(&self.parameters, theta, theta_dot, desired)?;
+        let (torque, saturated) = self.saturate(&ev.torque);
+        let mut flags = ev.flags;
+        flags.saturated = saturated;
+        if let ModelKnowledge::Adaptive(a) = &self.config.model {
+            if saturated && a.freeze_when_saturated {
+                flags.adaptation_limited = true;
+            } else {
+                let step = a.gamma.component_mul(&ev.regressor_transpose_r) * self.config.sample_period;
+                let mut next = self.parameters + step;
+                if let Some(b) = &a.bounds {
+                    let clipped = next.sup(&b.lower).inf(&b.upper);
+                    flags.adaptation_limited = clipped != next;
+                    next = clipped;
+                }
+                if !next.iter().all(|v| v.finite()) {
+                    return Err(StepError::Numerical);
+                }
+                self.parameters = next;
+            }
+        }
+        Ok(StepOutput {
+            torque,
+            task_error: ev.task_error,
+            filtered_error: ev.filtered_error,
+            subtask_value: ev.subtask_value,
+            manipulability_sq: ev.manipulability_sq,
+            flags,
+        })
+    }
+
+    /// [`Self::step`] with x_d, ẋ_d, ẍ_d sampled from `trajectory` at time `t` (s).
+    pub fn step_at<R: Trajectory<T>>(
+        &mut self,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        t: T,
+        trajectory: &R,
+    ) -> Result<StepOutput<T>, StepError> {
+        if !t.finite() {
+            return Err(StepError::NonFinite(Input::Time));
+        }
+        self.step(theta, theta_dot, &trajectory.sample(t))
+    }
+}

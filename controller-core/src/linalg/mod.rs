@@ -1,0 +1,3 @@
+//! Small fixed-size linear algebra the control law needs: the explicit pseudo-inverse.
+
+pub mod pseudo_inverse;

@@ -1,0 +1,189 @@
+//! Rigid-body dynamics of the 3R arm (eq. 1 / Section V, with the corrected M of the notes).
+//!
+//! M(θ) = B + p₁c₂A₁ + p₂c₂₃A₂ + p₃c₃A₃ with constant shape matrices Aₖ; each term depends
+//! on one angle combination qₖ (θ₂, θ₂+θ₃, θ₃) whose gradient is the constant vector dₖ.
+//! The Christoffel-symbol C of such a term applied to w is
+//! −½ sₖ [(dₖ·θ̇) Aₖw + (dₖ·w) Aₖθ̇ − (θ̇ᵀAₖw) dₖ], which is what [`coriolis_term`] returns.
+
+use super::params::{ArmGeometry, DynamicParameters};
+use super::trig::JointTrig;
+use crate::scalar::Real;
+use nalgebra::{Matrix3, Vector3};
+
+/// Which factorisation C(θ, θ̇) of the centripetal–Coriolis forces to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum CoriolisForm {
+    /// Christoffel symbols of the corrected M (default; see the notes).
+    #[default]
+    Christoffel,
+    /// The matrix printed in Section V: Christoffel + p₃s₃[θ̇]×, the same C θ̇.
+    Paper,
+}
+
+/// Aₖ w for the shape matrix of the p₁ term: A₁ = [[2,1,0],[1,0,0],[0,0,0]].
+#[inline]
+pub(crate) fn shape1<T: Real>(w: &Vector3<T>) -> Vector3<T> {
+    Vector3::new(w.x + w.x + w.y, w.x, T::zero())
+}
+
+/// A₂ w, A₂ = [[2,1,1],[1,0,0],[1,0,0]] (p₂ term).
+#[inline]
+pub(crate) fn shape2<T: Real>(w: &Vector3<T>) -> Vector3<T> {
+    Vector3::new(w.x + w.x + w.y + w.z, w.x, w.x)
+}
+
+/// A₃ w, A₃ = [[2,2,1],[2,2,1],[1,1,0]] (p₃ term).
+#[inline]
+pub(crate) fn shape3<T: Real>(w: &Vector3<T>) -> Vector3<T> {
+    let a = w.x + w.y;
+    Vector3::new(a + a + w.z, a + a + w.z, a)
+}
+
+/// Per-term Coriolis vectors Cₖ(θ, θ̇) w for k = 1, 2, 3 (without the factor pₖ), such that
+/// C(θ, θ̇) w = Σ pₖ Cₖ w. Returned together because they share Aₖθ̇.
+#[inline]
+pub(crate) fn coriolis_terms<T: Real>(
+    trig: &JointTrig<T>,
+    velocity: &Vector3<T>,
+    w: &Vector3<T>,
+    form: CoriolisForm,
+) -> [Vector3<T>; 3] {
+    let half = T::lit(0.5);
+    // term 1: q = θ₂, d = e₂
+    let a1v = shape1(velocity);
+    let a1w = shape1(w);
+    let t1 = (a1w * velocity.y + a1v * w.y - Vector3::new(T::zero(), velocity.dot(&a1w), T::zero()))
+        * (-half * trig.s2);
+    // term 2: q = θ₂+θ₃, d = e₂+e₃
+    let a2v = shape2(velocity);
+    let a2w = shape2(w);
+    let q = velocity.dot(&a2w);
+    let t2 = (a2w * (velocity.y + velocity.z) + a2v * (w.y + w.z) - Vector3::new(T::zero(), q, q))
+        * (-half * trig.s23);
+    // term 3: q = θ₃, d = e₃
+    let a3v = shape3(velocity);
+    let a3w = shape3(w);
+    let mut t3 = (a3w * velocity.z + a3v * w.z - Vector3::new(T::zero(), T::zero(), velocity.dot(&a3w)))
+        * (-half * trig.s3);
+    if form == CoriolisForm::Paper {
+        t3 += velocity.cross(w) * trig.s3;
+    }
+    [t1, t2, t3]
+}
+
+/// M(θ), the corrected inertia matrix (β₃ in M₁₃ and M₂₃; see the notes).
+#[inline]
+pub fn inertia<T: Real>(params: &DynamicParameters<T>, trig: &JointTrig<T>) -> Matrix3<T> {
+    let [b1, b2, b3] = params.beta;
+    let [p1, p2, p3] = params.p;
+    let two = T::lit(2.0);
+    let k1 = p1 * trig.c2;
+    let k2 = p2 * trig.c23;
+    let k3 = p3 * trig.c3;
+    let m11 = b1 + two * (k1 + k2 + k3);
+    let m12 = b2 + k1 + k2 + two * k3;
+    let m13 = b3 + k2 + k3;
+    let m22 = b2 + two * k3;
+    let m23 = b3 + k3;
+    Matrix3::new(m11, m12, m13, m12, m22, m23, m13, m23, b3)
+}
+
+/// M(θ) w without forming M.
+#[inline]
+pub fn inertia_times<T: Real>(
+    params: &DynamicParameters<T>,
+    trig: &JointTrig<T>,
+    w: &Vector3<T>,
+) -> Vector3<T> {
+    let [b1, b2, b3] = params.beta;
+    let [p1, p2, p3] = params.p;
+    Vector3::new(
+        b1 * w.x + b2 * w.y + b3 * w.z,
+        b2 * (w.x + w.y) + b3 * w.z,
+        b3 * (w.x + w.y + w.z),
+    ) + shape1(w) * (p1 * trig.c2)
+        + shape2(w) * (p2 * trig.c23)
+        + shape3(w) * (p3 * trig.c3)
+}
+
+/// C(θ, θ̇) w. Note the regressor (16) needs C r_a, not C θ̇.
+#[inline]
+pub fn coriolis_times<T: Real>(
+    params: &DynamicParameters<T>,
+    trig: &JointTrig<T>,
+    velocity: &Vector3<T>,
+    w: &Vector3<T>,
+    form: CoriolisForm,
+) -> Vector3<T> {
+    let [t1, t2, t3] = coriolis_terms(trig, velocity, w, form);
+    let [p1, p2, p3] = params.p;
+    t1 * p1 + t2 * p2 + t3 * p3
+}
+
+/// The matrix C(θ, θ̇), column by column (for analysis and tests; the step never forms it).
+pub fn coriolis<T: Real>(
+    params: &DynamicParameters<T>,
+    trig: &JointTrig<T>,
+    velocity: &Vector3<T>,
+    form: CoriolisForm,
+) -> Matrix3<T> {
+    let col = |w: Vector3<T>| coriolis_times(params, trig, velocity, &w, form);
+    Matrix3::from_columns(&[col(Vector3::x()), col(Vector3::y()), col(Vector3::z())])
+}
+
+/// G(θ) = g·[a₁c₁ + a₂c₁₂ + a₃c₁₂₃, a₂c₁₂ + a₃c₁₂₃, a₃c₁₂₃] (gravity along −Z).
+#[inline]
+pub fn gravity<T: Real>(
+    geometry: &ArmGeometry<T>,
+    params: &DynamicParameters<T>,
+    trig: &JointTrig<T>,
+) -> Vector3<T> {
+    let [a1, a2, a3] = params.gravity_moment;
+    let g3 = a3 * trig.c123;
+    let g2 = a2 * trig.c12 + g3;
+    let g1 = a1 * trig.c1 + g2;
+    Vector3::new(g1, g2, g3) * geometry.gravity
+}
+
+/// F_d θ̇ with F_d = diag(f_d1, f_d2, f_d3).
+#[inline]
+pub fn friction<T: Real>(params: &DynamicParameters<T>, velocity: &Vector3<T>) -> Vector3<T> {
+    let [f1, f2, f3] = params.friction;
+    Vector3::new(f1 * velocity.x, f2 * velocity.y, f3 * velocity.z)
+}
+
+/// Kinetic energy ½ θ̇ᵀ M θ̇ in J.
+pub fn kinetic_energy<T: Real>(
+    params: &DynamicParameters<T>,
+    trig: &JointTrig<T>,
+    velocity: &Vector3<T>,
+) -> T {
+    T::lit(0.5) * velocity.dot(&inertia_times(params, trig, velocity))
+}
+
+/// Potential energy U(θ) = g(a₁s₁ + a₂s₁₂ + a₃s₁₂₃) in J, so that G = ∂U/∂θ.
+pub fn potential_energy<T: Real>(
+    geometry: &ArmGeometry<T>,
+    params: &DynamicParameters<T>,
+    trig: &JointTrig<T>,
+) -> T {
+    let [a1, a2, a3] = params.gravity_moment;
+    geometry.gravity * (a1 * trig.s1 + a2 * trig.s12 + a3 * trig.s123)
+}
+
+/// Joint accelerations of eq. (1): θ̈ = M⁻¹(τ − Cθ̇ − G − F_dθ̇), by a 3×3 Cholesky solve.
+/// Returns `None` if M is not positive definite (only possible for non-physical parameters).
+pub fn forward_dynamics<T: Real>(
+    geometry: &ArmGeometry<T>,
+    params: &DynamicParameters<T>,
+    trig: &JointTrig<T>,
+    velocity: &Vector3<T>,
+    torque: &Vector3<T>,
+) -> Option<Vector3<T>> {
+    let rhs = torque
+        - coriolis_times(params, trig, velocity, velocity, CoriolisForm::Christoffel)
+        - gravity(geometry, params, trig)
+        - friction(params, velocity);
+    inertia(params, trig).cholesky().map(|c| c.solve(&rhs))
+}

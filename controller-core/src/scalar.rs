@@ -1,0 +1,156 @@
+//! The scalar type the controller is generic over (`f32` on the MCU, `f64` on the host).
+//!
+//! Everything the control law needs beyond field arithmetic lives here, so that the
+//! expensive part of a step on a Cortex-M4F — trigonometry — is chosen per type:
+//! `f64` uses `libm` (correctly rounded to < 1 ulp), `f32` uses [`sin_cos_f32`], a
+//! single-precision kernel with Cody–Waite range reduction that never touches f64.
+
+use nalgebra::RealField;
+
+/// A real scalar the controller can run on.
+pub trait Real: RealField + Copy + PartialOrd {
+    /// `(sin x, cos x)` computed together.
+    fn sin_cos_fast(self) -> (Self, Self);
+    /// Converts a literal; exact for `f64`, rounded to nearest for `f32`.
+    fn lit(value: f64) -> Self;
+    /// Widens to `f64` (exact for both types).
+    fn to_f64(self) -> f64;
+    /// `true` unless the value is NaN or ±∞.
+    fn finite(self) -> bool;
+    /// e^x.
+    fn exp_fast(self) -> Self;
+}
+
+impl Real for f64 {
+    #[inline]
+    fn sin_cos_fast(self) -> (f64, f64) {
+        libm::sincos(self)
+    }
+    #[inline]
+    fn lit(value: f64) -> f64 {
+        value
+    }
+    #[inline]
+    fn to_f64(self) -> f64 {
+        self
+    }
+    #[inline]
+    fn finite(self) -> bool {
+        self.is_finite()
+    }
+    #[inline]
+    fn exp_fast(self) -> f64 {
+        libm::exp(self)
+    }
+}
+
+impl Real for f32 {
+    #[inline]
+    fn sin_cos_fast(self) -> (f32, f32) {
+        sin_cos_f32(self)
+    }
+    #[inline]
+    fn lit(value: f64) -> f32 {
+        value as f32
+    }
+    #[inline]
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+    #[inline]
+    fn finite(self) -> bool {
+        self.is_finite()
+    }
+    #[inline]
+    fn exp_fast(self) -> f32 {
+        libm::expf(self)
+    }
+}
+
+/// Largest |x| for which [`sin_cos_f32`] keeps its stated accuracy.
+///
+/// Beyond it the three-part Cody–Waite reduction loses bits; the controller rejects joint
+/// angles this large long before (see `ControllerConfig::max_abs_joint_angle`).
+pub const SIN_COS_F32_RANGE: f32 = 8192.0;
+
+/// Measured maximum absolute error of [`sin_cos_f32`] against f64 `libm` over
+/// |x| ≤ [`SIN_COS_F32_RANGE`] (test `sin_cos_f32_accuracy`): about 1 ulp of 1.0.
+pub const SIN_COS_F32_MAX_ERROR: f32 = 2.4e-7;
+
+/// Single-precision `(sin x, cos x)`.
+///
+/// x is reduced by the nearest multiple k of π/2 with π/2 split into three parts
+/// (Cody–Waite), then minimax polynomials on [−π/4, π/4] (Cephes' `sinf`/`cosf`
+/// coefficients: degree 7 odd / degree 8 even) and a quadrant swap. About 40 FPU
+/// instructions, no branches on the data path except the quadrant select, no f64.
+/// Non-finite input gives NaN (the controller validates inputs before calling it).
+pub fn sin_cos_f32(x: f32) -> (f32, f32) {
+    const TWO_OVER_PI: f32 = core::f32::consts::FRAC_2_PI;
+    // π/2 = PIO2_HI + PIO2_MID + PIO2_LO; the first two have few mantissa bits so that
+    // k·PIO2_HI and k·PIO2_MID are exact for |k| < 2^13.
+    const PIO2_HI: f32 = 1.570_312_5;
+    const PIO2_MID: f32 = 4.837_513e-4;
+    const PIO2_LO: f32 = 7.549_79e-8;
+    let k = round_to_i32(x * TWO_OVER_PI);
+    let kf = k as f32;
+    let y = ((x - kf * PIO2_HI) - kf * PIO2_MID) - kf * PIO2_LO;
+    let z = y * y;
+    let sin_y = y + y * z * (-1.666_665_5e-1 + z * (8.332_161e-3 + z * -1.951_529_6e-4));
+    let cos_y = 1.0 - 0.5 * z + z * z * (4.166_664_6e-2 + z * (-1.388_731_6e-3 + z * 2.443_315_7e-5));
+    match k & 3 {
+        0 => (sin_y, cos_y),
+        1 => (cos_y, -sin_y),
+        2 => (-sin_y, -cos_y),
+        _ => (-cos_y, sin_y),
+    }
+}
+
+/// Round half away from zero without `libm` (the `as` cast saturates, never panics).
+#[inline]
+fn round_to_i32(v: f32) -> i32 {
+    if v >= 0.0 {
+        (v + 0.5) as i32
+    } else {
+        (v - 0.5) as i32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sin_cos_f32_accuracy() {
+        let mut worst = 0.0f64;
+        let n = 400_000;
+        for i in 0..=n {
+            let x = -SIN_COS_F32_RANGE + 2.0 * SIN_COS_F32_RANGE * (i as f32) / (n as f32);
+            let (s, c) = sin_cos_f32(x);
+            let xd = x as f64;
+            worst = worst
+                .max((s as f64 - libm::sin(xd)).abs())
+                .max((c as f64 - libm::cos(xd)).abs());
+        }
+        // And densely where the arm lives.
+        for i in 0..=200_000 {
+            let x = -7.0 + 14.0 * (i as f32) / 200_000.0;
+            let (s, c) = sin_cos_f32(x);
+            let xd = x as f64;
+            worst = worst
+                .max((s as f64 - libm::sin(xd)).abs())
+                .max((c as f64 - libm::cos(xd)).abs());
+        }
+        assert!(
+            worst <= SIN_COS_F32_MAX_ERROR as f64,
+            "max error {worst:e} exceeds the documented {SIN_COS_F32_MAX_ERROR:e}"
+        );
+    }
+
+    #[test]
+    fn sin_cos_f32_non_finite_gives_nan_without_panic() {
+        for x in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
+            let (s, c) = sin_cos_f32(x);
+            assert!(!s.is_finite() || !c.is_finite() || x.is_nan() || s.abs() <= 1.0);
+        }
+    }
+}

@@ -1,0 +1,157 @@
+//! Sub-tasks y_s(θ) for the redundant degree of freedom (eqs. 20–21), behind a trait.
+
+use crate::model::trig::JointTrig;
+use crate::scalar::Real;
+use nalgebra::Vector3;
+
+/// y_s, J_s = ∂y_s/∂θ (eq. 21, stored as a column) and dJ_s/dt at one state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SubTaskValue<T: Real> {
+    /// y_s(θ), the scalar the null-space controller drives to zero.
+    pub value: T,
+    /// J_sᵀ (3×1).
+    pub jacobian: Vector3<T>,
+    /// (dJ_s/dt)ᵀ along θ̇.
+    pub jacobian_dot: Vector3<T>,
+}
+
+/// A sub-task function of the joint angles only (Section IV).
+pub trait SubTask<T: Real> {
+    /// y_s, J_s and J̇_s at (θ, θ̇); `trig` holds the sines and cosines of θ.
+    fn evaluate(&self, theta: &Vector3<T>, theta_dot: &Vector3<T>, trig: &JointTrig<T>) -> SubTaskValue<T>;
+}
+
+/// A joint of the 3R arm (an enum, so that no index can be out of range).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Joint {
+    /// Joint 1 (shoulder).
+    First,
+    /// Joint 2 (elbow).
+    Second,
+    /// Joint 3 (wrist).
+    Third,
+}
+
+impl Joint {
+    /// The unit vector eᵢ of this joint.
+    pub fn unit<T: Real>(self) -> Vector3<T> {
+        match self {
+            Joint::First => Vector3::x(),
+            Joint::Second => Vector3::y(),
+            Joint::Third => Vector3::z(),
+        }
+    }
+
+    /// θᵢ.
+    pub fn of<T: Real>(self, v: &Vector3<T>) -> T {
+        match self {
+            Joint::First => v.x,
+            Joint::Second => v.y,
+            Joint::Third => v.z,
+        }
+    }
+}
+
+/// y_s = θᵢ − θᵢ* (the paper's sub-task (49) is `JointTarget { joint: Second, target: 1.0 }`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct JointTarget<T> {
+    /// Which joint.
+    pub joint: Joint,
+    /// θᵢ* in rad.
+    pub target: T,
+}
+
+impl<T: Real> SubTask<T> for JointTarget<T> {
+    fn evaluate(&self, theta: &Vector3<T>, _: &Vector3<T>, _: &JointTrig<T>) -> SubTaskValue<T> {
+        SubTaskValue {
+            value: self.joint.of(theta) - self.target,
+            jacobian: self.joint.unit(),
+            jacobian_dot: Vector3::zeros(),
+        }
+    }
+}
+
+/// y_s = θ₁+θ₂+θ₃ − φ*: keep the tool (or camera) at a fixed orientation φ* in the plane.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct ToolOrientation<T> {
+    /// φ* in rad, measured from +X toward +Z.
+    pub target: T,
+}
+
+impl<T: Real> SubTask<T> for ToolOrientation<T> {
+    fn evaluate(&self, theta: &Vector3<T>, _: &Vector3<T>, _: &JointTrig<T>) -> SubTaskValue<T> {
+        SubTaskValue {
+            value: theta.x + theta.y + theta.z - self.target,
+            jacobian: Vector3::repeat(T::one()),
+            jacobian_dot: Vector3::zeros(),
+        }
+    }
+}
+
+/// Stay inside a safe band of every joint, away from its limits:
+/// y_s = Σᵢ dᵢ², dᵢ = the distance of θᵢ outside [lowerᵢ, upperᵢ] (0 inside).
+///
+/// y_s = 0 exactly when all joints are inside their bands; J_s is continuous, J̇_s bounded.
+/// Inside the band J_s = 0, so the null-space input fades out by itself (see `control`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct JointLimitBand<T> {
+    /// Lower edges of the safe band in rad.
+    pub lower: [T; 3],
+    /// Upper edges of the safe band in rad.
+    pub upper: [T; 3],
+}
+
+impl<T: Real> SubTask<T> for JointLimitBand<T> {
+    fn evaluate(&self, theta: &Vector3<T>, theta_dot: &Vector3<T>, _: &JointTrig<T>) -> SubTaskValue<T> {
+        let two = T::lit(2.0);
+        let mut value = T::zero();
+        let mut jacobian = Vector3::zeros();
+        let mut jacobian_dot = Vector3::zeros();
+        let joints = [Joint::First, Joint::Second, Joint::Third];
+        for ((joint, lo), hi) in joints.into_iter().zip(self.lower).zip(self.upper) {
+            let q = joint.of(theta);
+            let outside = if q > hi {
+                q - hi
+            } else if q < lo {
+                q - lo
+            } else {
+                continue;
+            };
+            value += outside * outside;
+            jacobian += joint.unit::<T>() * (two * outside);
+            jacobian_dot += joint.unit::<T>() * (two * joint.of(theta_dot));
+        }
+        SubTaskValue {
+            value,
+            jacobian,
+            jacobian_dot,
+        }
+    }
+}
+
+/// Any of the shipped sub-tasks, chosen at run time (scenario files, firmware config).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum AnySubTask<T> {
+    /// See [`JointTarget`].
+    JointTarget(JointTarget<T>),
+    /// See [`ToolOrientation`].
+    ToolOrientation(ToolOrientation<T>),
+    /// See [`JointLimitBand`].
+    JointLimitBand(JointLimitBand<T>),
+}
+
+impl<T: Real> SubTask<T> for AnySubTask<T> {
+    #[inline]
+    fn evaluate(&self, theta: &Vector3<T>, theta_dot: &Vector3<T>, trig: &JointTrig<T>) -> SubTaskValue<T> {
+        match self {
+            AnySubTask::JointTarget(s) => s.evaluate(theta, theta_dot, trig),
+            AnySubTask::ToolOrientation(s) => s.evaluate(theta, theta_dot, trig),
+            AnySubTask::JointLimitBand(s) => s.evaluate(theta, theta_dot, trig),
+        }
+    }
+}
