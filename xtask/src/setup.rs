@@ -1,0 +1,120 @@
+//! Set-up a fresh machine needs: the thumbv7em target, QEMU, defmt-print.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The workspace root (xtask lives one level below it).
+pub fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// Runs a command in the workspace root, echoing it; an error if it fails.
+pub fn run(cmd: &mut Command) -> Result<(), String> {
+    cmd.current_dir(root());
+    eprintln!("+ {}", describe(cmd));
+    let status = cmd
+        .status()
+        .map_err(|e| format!("cannot start `{}`: {e}", describe(cmd)))?;
+    if status.success() {
+        Ok(())
+    } else {
+        Err(format!("`{}` failed ({status})", describe(cmd)))
+    }
+}
+
+/// Runs a command and returns its stdout.
+pub fn output(cmd: &mut Command) -> Result<String, String> {
+    cmd.current_dir(root());
+    eprintln!("+ {}", describe(cmd));
+    let out = cmd
+        .output()
+        .map_err(|e| format!("cannot start `{}`: {e}", describe(cmd)))?;
+    if out.status.success() {
+        Ok(String::from_utf8_lossy(&out.stdout).into_owned())
+    } else {
+        Err(format!(
+            "`{}` failed ({}):\n{}",
+            describe(cmd),
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        ))
+    }
+}
+
+pub fn describe(cmd: &Command) -> String {
+    let mut s = cmd.get_program().to_string_lossy().into_owned();
+    for a in cmd.get_args() {
+        s.push(' ');
+        s.push_str(&a.to_string_lossy());
+    }
+    s
+}
+
+pub fn cargo() -> Command {
+    Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+}
+
+fn have(program: &str) -> bool {
+    Command::new(program)
+        .arg("--version")
+        .output()
+        .map(|o| o.status.success())
+        .unwrap_or(false)
+}
+
+/// `rustup target add thumbv7em-none-eabihf` unless it is installed.
+pub fn ensure_thumb_target() -> Result<(), String> {
+    let installed =
+        output(Command::new("rustup").args(["target", "list", "--installed"])).unwrap_or_default();
+    if installed.lines().any(|l| l.trim() == "thumbv7em-none-eabihf") {
+        return Ok(());
+    }
+    run(Command::new("rustup").args(["target", "add", "thumbv7em-none-eabihf"]))
+}
+
+/// `apt-get install -y qemu-system-arm` unless `qemu-system-arm` answers.
+pub fn ensure_qemu() -> Result<(), String> {
+    if have("qemu-system-arm") {
+        return Ok(());
+    }
+    eprintln!("qemu-system-arm is missing: installing it with apt-get");
+    let sudo = if is_root() { None } else { Some("sudo") };
+    let apt = |args: &[&str]| {
+        let mut c = match sudo {
+            Some(s) => {
+                let mut c = Command::new(s);
+                c.arg("apt-get");
+                c
+            }
+            None => Command::new("apt-get"),
+        };
+        c.args(args).env("DEBIAN_FRONTEND", "noninteractive");
+        run(&mut c)
+    };
+    apt(&["update", "-q"])?;
+    apt(&["install", "-y", "-q", "qemu-system-arm"])?;
+    if have("qemu-system-arm") {
+        Ok(())
+    } else {
+        Err("qemu-system-arm still not found after apt-get install".into())
+    }
+}
+
+fn is_root() -> bool {
+    Command::new("id")
+        .arg("-u")
+        .output()
+        .map(|o| String::from_utf8_lossy(&o.stdout).trim() == "0")
+        .unwrap_or(false)
+}
+
+/// `cargo install defmt-print --locked` unless it is on PATH.
+pub fn ensure_defmt_print() -> Result<(), String> {
+    if have("defmt-print") {
+        return Ok(());
+    }
+    run(cargo().args(["install", "defmt-print", "--locked"]))
+}

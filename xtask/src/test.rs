@@ -1,0 +1,54 @@
+//! `cargo xtask test`: every check of the project, in order, stopping at the first failure.
+
+use crate::setup::{cargo, ensure_thumb_target, run as sh};
+
+pub fn run_all() -> Result<(), String> {
+    ensure_thumb_target()?;
+    sh(cargo().args(["fmt", "--all", "--", "--check"]))?;
+    sh(cargo().args(["clippy", "--workspace", "--all-targets", "--", "-D", "warnings"]))?;
+    sh(cargo().args([
+        "clippy",
+        "-p",
+        "controller-core",
+        "--target",
+        "thumbv7em-none-eabihf",
+        "--release",
+        "--",
+        "-D",
+        "warnings",
+    ]))?;
+    // The core must build for the MCU in release, with and without defmt.
+    sh(cargo().args([
+        "build",
+        "-p",
+        "controller-core",
+        "--target",
+        "thumbv7em-none-eabihf",
+        "--release",
+    ]))?;
+    sh(cargo().args([
+        "build",
+        "-p",
+        "controller-core",
+        "--target",
+        "thumbv7em-none-eabihf",
+        "--release",
+        "--features",
+        "defmt",
+    ]))?;
+    // Unit, integration and property tests, then the doc tests (README example included).
+    sh(cargo().args(["test", "--workspace", "--release"]))?;
+    sh(cargo().args(["test", "--workspace", "--release", "--doc"]))?;
+    crate::qemu::check_in_test()?;
+    crate::bench::check_in_test()?;
+    Ok(())
+}
+
+pub fn run(args: &[String]) -> Result<(), String> {
+    if let Some(a) = args.first() {
+        return Err(format!("`cargo xtask test` takes no arguments (got `{a}`)"));
+    }
+    run_all()?;
+    println!("xtask test: all checks passed");
+    Ok(())
+}
