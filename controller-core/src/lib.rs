@@ -11,6 +11,7 @@
 //! | (47), (48): x, J, J̇ | [`model::kinematics`] |
 //! | (20), (21), (49): y_s, J_s | [`subtask`] |
 //! | Section V desired circle | [`trajectory`] |
+//! | sampled-data stability of K_r vs T_s (not in the paper) | [`stability`] |
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
@@ -26,6 +27,7 @@ pub mod error;
 pub mod linalg;
 pub mod model;
 pub mod scalar;
+pub mod stability;
 pub mod subtask;
 pub mod trajectory;
 

@@ -1,4 +1,5 @@
 //! The model against 20 cases computed by Pinocchio (an independent rigid-body library).
+#![allow(clippy::needless_range_loop)]
 
 use controller_core::model::dynamics::{coriolis_times, gravity, inertia, CoriolisForm};
 use controller_core::model::kinematics::Kinematics;

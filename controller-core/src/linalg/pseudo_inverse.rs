@@ -21,11 +21,12 @@ pub struct SingularityConfig<T> {
 }
 
 impl<T: Real> Default for SingularityConfig<T> {
-    /// ε = 10⁻⁴ m⁴ (smallest singular value ≈ 1 cm at full reach of the paper's arm),
-    /// λ²_max = 10⁻² m².
+    /// ε = 10⁻³ m⁴ (for the paper's arm: smallest singular value ≈ 2.5 cm at full reach,
+    /// so ‖J⁺‖ ≤ 41 rad/m before damping starts), λ²_max = 10⁻² m² (‖J⁺‖ ≤ 1/(2λ) = 5 rad/m
+    /// at the singularity itself).
     fn default() -> Self {
         Self {
-            det_threshold: T::lit(1e-4),
+            det_threshold: T::lit(1e-3),
             max_damping: T::lit(1e-2),
         }
     }
