@@ -1,0 +1,186 @@
+//! Physics checks: energy of the unforced plant, the Lyapunov identity (32) of the
+//! exact-model closed loop, and f32 against f64 along the paper's scenario.
+
+mod common;
+
+use common::*;
+use controller_core::control::law::evaluate;
+use controller_core::model::dynamics::{forward_dynamics, inertia, kinetic_energy, potential_energy};
+use controller_core::model::trig::JointTrig;
+use controller_core::*;
+use nalgebra::{SVector, Vector3};
+use proptest::prelude::*;
+
+#[test]
+fn unforced_frictionless_plant_conserves_energy() {
+    let g = geometry();
+    let mut p = params();
+    p.friction = [0.0; 3];
+    let rhs = |_t: f64, x: &SVector<f64, 6>| {
+        let (q, qd) = split(x);
+        let qdd = forward_dynamics(&g, &p, &JointTrig::new(&q), &qd, &Vector3::zeros()).expect("SPD");
+        SVector::<f64, 6>::from([qd.x, qd.y, qd.z, qdd.x, qdd.y, qdd.z])
+    };
+    let energy = |x: &SVector<f64, 6>| {
+        let (q, qd) = split(x);
+        let trig = JointTrig::new(&q);
+        kinetic_energy(&p, &trig, &qd) + potential_energy(&g, &p, &trig)
+    };
+    let drift = |h: f64| {
+        let mut x = SVector::<f64, 6>::from([0.1, 0.5, 1.5, 1.0, -2.0, 3.0]);
+        let e0 = energy(&x);
+        let mut worst: f64 = 0.0;
+        let n = (2.0 / h).round() as usize;
+        for k in 0..n {
+            x = rk4(&rhs, k as f64 * h, &x, h);
+            worst = worst.max((energy(&x) - e0).abs());
+        }
+        worst
+    };
+    // The arm swings wildly for 2 s (≈ 12 J exchanged between T and U). If M, C and G are
+    // consistent the only drift is RK4's truncation error, which falls as h⁴; an
+    // inconsistent model leaves a drift that does not shrink with h.
+    let (coarse, fine) = (drift(2e-4), drift(1e-4));
+    println!("energy drift over 2 s: {coarse:e} J at h = 0.2 ms, {fine:e} J at h = 0.1 ms");
+    assert!(
+        coarse / fine > 10.0,
+        "drift does not fall like h⁴: {coarse:e} → {fine:e}"
+    );
+    assert!(fine < 1e-6, "energy drift {fine:e} J");
+}
+
+/// V₁ = ½eᵀe + ½rᵀMr + ½y_s² (27) at a closed-loop state.
+fn lyapunov(cfg: &ControllerConfig<f64>, x: &SVector<f64, 6>, t: f64) -> (f64, f64) {
+    let (q, qd) = split(x);
+    let ev = evaluate(
+        cfg,
+        &paper_subtask(),
+        &params().to_vector(),
+        &q,
+        &qd,
+        &Circle::paper().sample(t),
+    );
+    let m = inertia(&params(), &JointTrig::new(&q));
+    let e = ev.task_error;
+    let r = ev.filtered_error;
+    let v = 0.5 * e.dot(&e) + 0.5 * r.dot(&(m * r)) + 0.5 * ev.subtask_value.powi(2);
+    let k_s = if cfg.null_space == NullSpaceLaw::None {
+        0.0
+    } else {
+        cfg.gains.k_s
+    };
+    let v_dot_claimed = -10.0 * e.dot(&e) - 20.0 * r.dot(&r) - k_s * ev.subtask_value.powi(2);
+    (v, v_dot_claimed)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(500))]
+
+    #[test]
+    fn exact_model_closed_loop_satisfies_the_lyapunov_identity(
+        q in (-3.0..3.0f64, 0.2..2.9f64, 0.2..2.9f64), qd in (-1.5..1.5f64, -1.5..1.5f64, -1.5..1.5f64), t in 0.0..50.0f64,
+        law in prop_oneof![Just(NullSpaceLaw::None), Just(NullSpaceLaw::Asymptotic)]) {
+        let cfg = exact_config(law);
+        let x0 = SVector::<f64, 6>::from([q.0, q.1, q.2, qd.0, qd.1, qd.2]);
+        let (q0, qd0) = split(&x0);
+        let ev = evaluate(&cfg, &paper_subtask(), &params().to_vector(), &q0, &qd0, &Circle::paper().sample(t));
+        prop_assume!(!ev.flags.singular && !ev.flags.subtask_degenerate);
+        // Independent dV/dt: integrate the closed loop (plant + law) ±h and difference V.
+        let rhs = |t: f64, x: &SVector<f64, 6>| {
+            let (q, qd) = split(x);
+            let tau = evaluate(&cfg, &paper_subtask(), &params().to_vector(), &q, &qd, &Circle::paper().sample(t)).torque;
+            plant_rhs(x, &tau)
+        };
+        // Central differences at h and h/2, Richardson-extrapolated (error O(h⁴)). h is
+        // small because the loop is stiff: M⁻¹K_r reaches ~10⁴ s⁻¹ at stretched poses.
+        let diff = |h: f64| {
+            let fwd = rk4(&rhs, t, &x0, h);
+            let bwd = rk4(&rhs, t, &x0, -h);
+            (lyapunov(&cfg, &fwd, t + h).0 - lyapunov(&cfg, &bwd, t - h).0) / (2.0 * h)
+        };
+        let h = 2e-6;
+        let v_dot = (4.0 * diff(h / 2.0) - diff(h)) / 3.0;
+        let (_, claimed) = lyapunov(&cfg, &x0, t);
+        prop_assert!((v_dot - claimed).abs() < 1e-6 * (1.0 + claimed.abs()),
+            "dV/dt = {v_dot}, −eᵀαe − rᵀK_r r − k_s y_s² = {claimed}");
+    }
+}
+
+#[test]
+fn lyapunov_identity_fails_for_a_wrong_law() {
+    // The check above must be able to fail: the Remark 4 law lacks the y_s J_sᵀ term and
+    // does not satisfy (32).
+    let cfg = exact_config(NullSpaceLaw::Remark4);
+    let x0 = SVector::<f64, 6>::from([0.1, 0.5, 1.5, 0.3, -0.2, 0.4]);
+    let t = 3.0;
+    let rhs = |t: f64, x: &SVector<f64, 6>| {
+        let (q, qd) = split(x);
+        let tau = evaluate(
+            &cfg,
+            &paper_subtask(),
+            &params().to_vector(),
+            &q,
+            &qd,
+            &Circle::paper().sample(t),
+        )
+        .torque;
+        plant_rhs(x, &tau)
+    };
+    let h = 1e-5;
+    let v_dot = (lyapunov(&cfg, &rk4(&rhs, t, &x0, h), t + h).0
+        - lyapunov(&cfg, &rk4(&rhs, t, &x0, -h), t - h).0)
+        / (2.0 * h);
+    let (_, claimed) = lyapunov(&cfg, &x0, t);
+    assert!((v_dot - claimed).abs() > 1e-3, "{v_dot} vs {claimed}");
+}
+
+/// Worst relative difference |τ_f32 − τ_f64| / max(‖τ_f64‖, 1 N·m) along the paper's
+/// adaptive scenario with the sub-task (sampled data at 10 kHz, the f64 loop driving).
+#[test]
+fn f32_agrees_with_f64_along_the_paper_scenario() {
+    const TOLERANCE: f64 = 1e-4;
+    let dt = 1e-4;
+    let mut c64 = ControllerConfig::<f64>::paper_adaptive(dt);
+    c64.torque_limit = [1e6; 3];
+    let mut ctl64 = Controller::new(c64, paper_subtask()).expect("valid");
+    let mut c32 = ControllerConfig::<f32>::paper_adaptive(dt as f32);
+    c32.torque_limit = [1e6; 3];
+    let ctl32 = Controller::new(
+        c32,
+        AnySubTask::JointTarget(JointTarget {
+            joint: Joint::Second,
+            target: 1.0f32,
+        }),
+    )
+    .expect("valid");
+    let circle64 = Circle::<f64>::paper();
+    let circle32 = Circle::<f32>::paper();
+    let mut x = SVector::<f64, 6>::from([0.1, 0.5, 1.5, 0.0, 0.0, 0.0]);
+    let mut worst: f64 = 0.0;
+    let steps = 100_000; // 10 s
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let (q, qd) = split(&x);
+        let phi = *ctl64.parameters();
+        let out = ctl64.step(&q, &qd, &circle64.sample(t)).expect("step");
+        if k % 97 == 0 {
+            let ev32 = ctl32
+                .evaluate_with(
+                    &phi.map(|v| v as f32),
+                    &q.map(|v| v as f32),
+                    &qd.map(|v| v as f32),
+                    &circle32.sample(t as f32),
+                )
+                .expect("f32 step");
+            let ev64 = ctl64
+                .evaluate_with(&phi, &q, &qd, &circle64.sample(t))
+                .expect("f64");
+            let diff = (ev32.torque.map(f64::from) - ev64.torque).norm() / ev64.torque.norm().max(1.0);
+            worst = worst.max(diff);
+        }
+        let tau = out.torque;
+        x = rk4(&|_t, s: &SVector<f64, 6>| plant_rhs(s, &tau), t, &x, dt);
+    }
+    println!("f32 vs f64 worst relative torque difference over 10 s: {worst:e}");
+    assert!(worst < TOLERANCE, "f32 differs from f64 by {worst:e} (relative)");
+}

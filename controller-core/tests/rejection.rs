@@ -1,0 +1,238 @@
+//! Bad input: rejected with a named error and the controller's state untouched; singular
+//! poses: finite, bounded torque with the flag raised; bad configuration: the field named.
+
+mod common;
+
+use common::*;
+use controller_core::*;
+use nalgebra::{Vector2, Vector3};
+
+fn adaptive() -> Controller<f64, AnySubTask<f64>> {
+    let mut c = ControllerConfig::paper_adaptive(1e-4);
+    if let ModelKnowledge::Adaptive(a) = &mut c.model {
+        a.initial_estimate = params().to_vector() * 0.5;
+    }
+    Controller::new(c, paper_subtask()).expect("valid")
+}
+
+fn good() -> (Vector3<f64>, Vector3<f64>, DesiredSample<f64>) {
+    (
+        Vector3::new(0.1, 0.5, 1.5),
+        Vector3::new(0.1, -0.2, 0.3),
+        Circle::paper().sample(1.0),
+    )
+}
+
+#[test]
+fn non_finite_and_out_of_range_inputs_are_rejected_and_leave_state_untouched() {
+    let bad_values = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300];
+    for bad in bad_values {
+        let expect = |input| {
+            if bad.is_finite() {
+                StepError::OutOfRange(input)
+            } else {
+                StepError::NonFinite(input)
+            }
+        };
+        for slot in 0..3 {
+            let mut c = adaptive();
+            let before = *c.parameters();
+            let (mut q, mut qd, d) = good();
+            q[slot] = bad;
+            assert_eq!(c.step(&q, &qd, &d), Err(expect(Input::JointPosition)));
+            q = good().0;
+            qd[slot] = bad;
+            assert_eq!(c.step(&q, &qd, &d), Err(expect(Input::JointVelocity)));
+            assert_eq!(*c.parameters(), before, "φ̂ changed on a rejected step");
+        }
+        for slot in 0..2 {
+            let mut c = adaptive();
+            let before = *c.parameters();
+            let (q, qd, d0) = good();
+            let mut d = d0;
+            d.position[slot] = bad;
+            assert_eq!(c.step(&q, &qd, &d), Err(expect(Input::DesiredPosition)));
+            let mut d = d0;
+            d.velocity[slot] = bad;
+            assert_eq!(c.step(&q, &qd, &d), Err(expect(Input::DesiredVelocity)));
+            let mut d = d0;
+            d.acceleration[slot] = bad;
+            assert_eq!(c.step(&q, &qd, &d), Err(expect(Input::DesiredAcceleration)));
+            assert_eq!(*c.parameters(), before);
+        }
+    }
+    let mut c = adaptive();
+    let (q, qd, _) = good();
+    assert_eq!(
+        c.step_at(&q, &qd, f64::NAN, &Circle::paper()),
+        Err(StepError::NonFinite(Input::Time))
+    );
+    // A good step after the rejected ones works and moves φ̂.
+    let before = *c.parameters();
+    let (q, qd, d) = good();
+    assert!(c.step(&q, &qd, &d).is_ok());
+    assert_ne!(*c.parameters(), before);
+}
+
+#[test]
+fn singular_poses_give_finite_bounded_torque_and_raise_the_flag() {
+    let limit = 100.0;
+    for law in [
+        NullSpaceLaw::None,
+        NullSpaceLaw::Asymptotic,
+        NullSpaceLaw::Remark4,
+    ] {
+        for q in [
+            Vector3::new(0.3, 0.0, 0.0),                   // stretched
+            Vector3::new(0.3, std::f64::consts::PI, 0.0),  // folded
+            Vector3::new(-1.0, 0.0, std::f64::consts::PI), // folded at the wrist
+            Vector3::new(0.3, 1e-9, -1e-9),                // nearly stretched
+        ] {
+            let mut cfg = ControllerConfig::paper_adaptive(1e-4);
+            cfg.null_space = law;
+            if let ModelKnowledge::Adaptive(a) = &mut cfg.model {
+                a.initial_estimate = params().to_vector();
+            }
+            let mut c = Controller::new(cfg, paper_subtask()).expect("valid");
+            for d in [
+                Circle::paper().sample(2.0),
+                DesiredSample::hold(Vector2::new(5.0, 5.0)),
+            ] {
+                let out = c
+                    .step(&q, &Vector3::new(0.2, -0.1, 0.05), &d)
+                    .expect("singular pose is not an error");
+                assert!(out.flags.singular, "{q}: singular flag not raised");
+                assert!(
+                    out.torque.iter().all(|t| t.is_finite() && t.abs() <= limit),
+                    "{}",
+                    out.torque
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn degenerate_subtask_fades_out_and_is_flagged() {
+    // Condition (24) fails where J_sᵀ lies in J's row space. For y_s = θ₁ (J_s = e₁) such
+    // poses exist; sweep (θ₂, θ₃) so that the sweep is sure to meet them.
+    let cfg = exact_config(NullSpaceLaw::Asymptotic);
+    let task = AnySubTask::JointTarget(JointTarget {
+        joint: Joint::First,
+        target: 0.0,
+    });
+    let c = Controller::new(cfg, task).expect("valid");
+    let mut flagged = 0;
+    for i in 0..200 {
+        for j in 0..200 {
+            let q = Vector3::new(0.0, -3.1 + 6.2 * i as f64 / 199.0, -3.1 + 6.2 * j as f64 / 199.0);
+            let ev = c
+                .evaluate_with(
+                    c.parameters(),
+                    &q,
+                    &Vector3::zeros(),
+                    &Circle::paper().sample(3.0),
+                )
+                .expect("evaluates");
+            assert!(ev.torque.iter().all(|t| t.is_finite()));
+            assert!(ev.reference_velocity.norm() < 1e4, "r_a blows up at {q}");
+            flagged += ev.flags.subtask_degenerate as u32;
+        }
+    }
+    assert!(flagged > 0, "‖J_s P‖ → 0 was never met");
+}
+
+#[test]
+fn configuration_errors_name_the_field() {
+    let base = ControllerConfig::<f64>::paper_adaptive(1e-4);
+    let check = |f: &dyn Fn(&mut ControllerConfig<f64>), field: &str| {
+        let mut c = base;
+        f(&mut c);
+        let err = Controller::new(c, paper_subtask())
+            .err()
+            .expect("must be rejected");
+        assert_eq!(err.field(), field, "{err}");
+        assert!(err.to_string().contains(field));
+    };
+    check(&|c| c.gains.alpha[1] = 0.0, "gains.alpha");
+    check(&|c| c.gains.k_r[2] = -1.0, "gains.k_r");
+    check(&|c| c.gains.k_s = f64::NAN, "gains.k_s");
+    check(&|c| c.sample_period = 0.0, "sample_period");
+    check(&|c| c.torque_limit[0] = f64::INFINITY, "torque_limit");
+    check(&|c| c.geometry.link_lengths[1] = 0.0, "geometry.link_lengths");
+    check(
+        &|c| c.singularity.det_threshold = -1.0,
+        "singularity.det_threshold",
+    );
+    check(&|c| c.max_abs_joint_angle = 1e6, "max_abs_joint_angle");
+    check(
+        &|c| {
+            if let ModelKnowledge::Adaptive(a) = &mut c.model {
+                a.gamma[4] = 0.0;
+            }
+        },
+        "model.gamma",
+    );
+    check(
+        &|c| {
+            if let ModelKnowledge::Adaptive(a) = &mut c.model {
+                a.bounds = Some(ParameterBounds {
+                    lower: ParameterVector::repeat(1.0),
+                    upper: ParameterVector::repeat(0.0),
+                });
+            }
+        },
+        "model.bounds",
+    );
+    check(
+        &|c| {
+            c.model = ModelKnowledge::Exact(DynamicParameters {
+                beta: [f64::NAN; 3],
+                ..params()
+            })
+        },
+        "model.parameters",
+    );
+}
+
+#[test]
+fn saturation_clips_and_anti_windup_holds_the_estimate() {
+    let mut cfg = ControllerConfig::paper_adaptive(1e-4);
+    cfg.torque_limit = [0.5; 3];
+    if let ModelKnowledge::Adaptive(a) = &mut cfg.model {
+        a.freeze_when_saturated = true;
+    }
+    let mut c = Controller::new(cfg, paper_subtask()).expect("valid");
+    let before = *c.parameters();
+    let (q, qd, _) = good();
+    let out = c
+        .step(&q, &qd, &DesiredSample::hold(Vector2::new(1.0, -0.5)))
+        .expect("ok");
+    assert!(out.flags.saturated && out.flags.adaptation_limited);
+    assert!(out.torque.iter().all(|t| t.abs() <= 0.5));
+    assert_eq!(*c.parameters(), before);
+}
+
+#[test]
+fn projection_keeps_the_estimate_in_its_box() {
+    let mut cfg = ControllerConfig::paper_adaptive(1e-2);
+    let lower = ParameterVector::repeat(-0.01);
+    let upper = ParameterVector::repeat(0.01);
+    if let ModelKnowledge::Adaptive(a) = &mut cfg.model {
+        a.bounds = Some(ParameterBounds { lower, upper });
+        a.gamma = ParameterVector::repeat(1e3);
+    }
+    let mut c = Controller::new(cfg, paper_subtask()).expect("valid");
+    let (q, qd, d) = good();
+    let mut limited = false;
+    for _ in 0..100 {
+        let out = c.step(&q, &qd, &d).expect("ok");
+        limited |= out.flags.adaptation_limited;
+        assert!(c
+            .parameters()
+            .iter()
+            .zip(lower.iter().zip(upper.iter()))
+            .all(|(x, (lo, hi))| x >= lo && x <= hi));
+    }
+    assert!(limited);
+}
