@@ -148,9 +148,7 @@ fn configuration_errors_name_the_field() {
     let check = |f: &dyn Fn(&mut ControllerConfig<f64>), field: &str| {
         let mut c = base;
         f(&mut c);
-        let err = Controller::new(c, paper_subtask())
-            .err()
-            .expect("must be rejected");
+        let err = Controller::new(c, paper_subtask()).expect_err("must be rejected");
         assert_eq!(err.field(), field, "{err}");
         assert!(err.to_string().contains(field));
     };
