@@ -36,9 +36,9 @@ pub fn run_all() -> Result<(), String> {
         "--features",
         "defmt",
     ]))?;
-    // Unit, integration and property tests, then the doc tests (README example included).
+    // Unit, integration, property, fuzz and soak tests, and the doc tests (the README's
+    // example included, through the `integration-tests` crate).
     sh(cargo().args(["test", "--workspace", "--release"]))?;
-    sh(cargo().args(["test", "--workspace", "--release", "--doc"]))?;
     crate::qemu::check_in_test()?;
     crate::bench::check_in_test()?;
     Ok(())
