@@ -73,9 +73,10 @@ impl Real for f32 {
 /// angles this large long before (see `ControllerConfig::max_abs_joint_angle`).
 pub const SIN_COS_F32_RANGE: f32 = 8192.0;
 
-/// Measured maximum absolute error of [`sin_cos_f32`] against f64 `libm` over
-/// |x| ≤ [`SIN_COS_F32_RANGE`] (test `sin_cos_f32_accuracy`): about 1 ulp of 1.0.
-pub const SIN_COS_F32_MAX_ERROR: f32 = 2.4e-7;
+/// Bound on the absolute error of [`sin_cos_f32`] against f64 `libm` over
+/// |x| ≤ [`SIN_COS_F32_RANGE`], checked by test `sin_cos_f32_accuracy` at 600 000 points
+/// (measured maximum 9.2e-8, i.e. below 1 ulp of 1.0 = 1.19e-7).
+pub const SIN_COS_F32_MAX_ERROR: f32 = 1.0e-7;
 
 /// Single-precision `(sin x, cos x)`.
 ///
@@ -140,6 +141,7 @@ mod tests {
                 .max((s as f64 - libm::sin(xd)).abs())
                 .max((c as f64 - libm::cos(xd)).abs());
         }
+        println!("sin_cos_f32 max abs error: {worst:e}");
         assert!(
             worst <= SIN_COS_F32_MAX_ERROR as f64,
             "max error {worst:e} exceeds the documented {SIN_COS_F32_MAX_ERROR:e}"
@@ -150,7 +152,7 @@ mod tests {
     fn sin_cos_f32_non_finite_gives_nan_without_panic() {
         for x in [f32::NAN, f32::INFINITY, f32::NEG_INFINITY] {
             let (s, c) = sin_cos_f32(x);
-            assert!(!s.is_finite() || !c.is_finite() || x.is_nan() || s.abs() <= 1.0);
+            assert!(s.is_nan() && c.is_nan(), "sin_cos({x}) = ({s}, {c})");
         }
     }
 }
