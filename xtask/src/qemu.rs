@@ -1,11 +1,229 @@
-//! `cargo xtask qemu`: the firmware closed loop on QEMU mps2-an386 (filled by the firmware work).
+//! `cargo xtask qemu`: the firmware closed loop on QEMU mps2-an386 (Cortex-M4F).
+//!
+//! Builds `firmware-example`'s `qemu-closed-loop` binary for thumbv7em-none-eabihf in
+//! release, runs it under QEMU with `-icount` (simulated time = instruction time, so the run
+//! is deterministic), decodes its defmt output with `defmt-print`, and ends with
+//! `qemu closed loop: max|e| 10-20 s = <value> mm, faults = <n>`.
 
-pub fn run(_args: &[String]) -> Result<(), String> {
-    Err("the QEMU closed loop is not built yet (see issue 4)".into())
+use crate::setup::{cargo, describe, ensure_defmt_print, ensure_qemu, ensure_thumb_target, root, run as sh};
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::sync::mpsc;
+use std::time::{Duration, Instant};
+
+const TARGET: &str = "thumbv7em-none-eabihf";
+const BIN: &str = "qemu-closed-loop";
+/// Must match `ICOUNT_SHIFT` in the binary: 2 ns of virtual time per instruction.
+const ICOUNT_SHIFT: u32 = 1;
+/// `cargo xtask test` fails unless the true end-effector error after 10 s stays below this
+/// (the run measures ≈ 0.20 mm; the paper's continuous-time loop tracks to well under 1 mm).
+pub const MAX_ERROR_BOUND_MM: f64 = 1.0;
+/// A run that takes longer than this in wall time is killed.
+const WALL_LIMIT: Duration = Duration::from_secs(300);
+
+/// The numbers of the `RESULT` line.
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct Outcome {
+    pub max_error_mm: f64,
+    pub faults: u64,
+    pub dropped: u64,
+    pub steps: u64,
+    pub step_max_instr: u64,
+    pub deadline_instr: u64,
+    pub isr_overruns: u64,
+    pub plant_failures: u64,
+    pub wall_seconds: f64,
 }
 
-/// Part of `cargo xtask test`.
-pub fn check_in_test() -> Result<(), String> {
-    eprintln!("xtask test: QEMU closed loop not part of the checks yet");
+fn field(line: &str, key: &str) -> Result<f64, String> {
+    line.split_whitespace()
+        .find_map(|kv| kv.strip_prefix(key).and_then(|r| r.strip_prefix('=')))
+        .ok_or_else(|| format!("`{key}` missing from the result line `{line}`"))?
+        .parse::<f64>()
+        .map_err(|e| format!("`{key}` in `{line}`: {e}"))
+}
+
+fn parse(line: &str) -> Result<Outcome, String> {
+    let n = |k: &str| field(line, k).map(|v| v as u64);
+    Ok(Outcome {
+        max_error_mm: field(line, "max_e_mm")?,
+        faults: n("faults")?,
+        dropped: n("dropped")?,
+        steps: n("steps")?,
+        step_max_instr: n("step_max_instr")?,
+        deadline_instr: n("deadline_instr")?,
+        isr_overruns: n("isr_overruns")?,
+        plant_failures: n("plant_failures")?,
+        wall_seconds: 0.0,
+    })
+}
+
+/// Builds and runs the closed loop; returns its result line's numbers.
+pub fn closed_loop() -> Result<Outcome, String> {
+    ensure_thumb_target()?;
+    ensure_qemu()?;
+    ensure_defmt_print()?;
+    sh(cargo()
+        .args([
+            "build",
+            "-p",
+            "firmware-example",
+            "--features",
+            "qemu",
+            "--bin",
+            BIN,
+        ])
+        .args(["--target", TARGET, "--release"])
+        .env("DEFMT_LOG", "info"))?;
+    let elf = root().join("target").join(TARGET).join("release").join(BIN);
+
+    let mut qemu = Command::new("qemu-system-arm");
+    qemu.args([
+        "-M",
+        "mps2-an386",
+        "-nographic",
+        "-monitor",
+        "none",
+        "-serial",
+        "none",
+    ])
+    .args(["-semihosting-config", "enable=on,target=native"])
+    .args(["-icount", &format!("shift={ICOUNT_SHIFT},align=off,sleep=off")])
+    .arg("-kernel")
+    .arg(&elf)
+    .stdin(Stdio::null())
+    .stdout(Stdio::piped());
+    eprintln!("+ {} | defmt-print -e {}", describe(&qemu), elf.display());
+    let started = Instant::now();
+    let mut qemu = qemu
+        .spawn()
+        .map_err(|e| format!("cannot start qemu-system-arm: {e}"))?;
+    let qemu_out = qemu.stdout.take().ok_or("no stdout from QEMU")?;
+    let mut decoder = Command::new("defmt-print")
+        .arg("-e")
+        .arg(&elf)
+        .stdin(qemu_out)
+        .stdout(Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("cannot start defmt-print: {e}"))?;
+    let decoded = decoder.stdout.take().ok_or("no stdout from defmt-print")?;
+
+    let (tx, rx) = mpsc::channel();
+    std::thread::spawn(move || {
+        for line in BufReader::new(decoded).lines().map_while(Result::ok) {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    let mut result = None;
+    let mut errors = Vec::new();
+    loop {
+        match rx.recv_timeout(Duration::from_millis(200)) {
+            Ok(line) => {
+                eprintln!("  {line}");
+                if let Some(pos) = line.find("RESULT ") {
+                    result = Some(line[pos..].to_string());
+                } else if line.contains("ERROR") {
+                    errors.push(line);
+                }
+            }
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            Err(mpsc::RecvTimeoutError::Timeout) => {
+                if started.elapsed() > WALL_LIMIT {
+                    let _ = qemu.kill();
+                    let _ = decoder.kill();
+                    return Err(format!(
+                        "QEMU still running after {} s: killed",
+                        WALL_LIMIT.as_secs()
+                    ));
+                }
+            }
+        }
+    }
+    let status = qemu.wait().map_err(|e| format!("waiting for QEMU: {e}"))?;
+    let _ = decoder.wait();
+    let wall = started.elapsed().as_secs_f64();
+    if !status.success() {
+        return Err(format!(
+            "the firmware exited with {status} (semihosting exit status); errors: {errors:?}"
+        ));
+    }
+    let line = result.ok_or("the firmware printed no RESULT line")?;
+    let mut outcome = parse(&line)?;
+    outcome.wall_seconds = wall;
+    Ok(outcome)
+}
+
+fn summary(o: &Outcome) -> String {
+    format!(
+        "qemu closed loop: max|e| 10-20 s = {:.3} mm, faults = {}",
+        o.max_error_mm, o.faults
+    )
+}
+
+pub fn run(args: &[String]) -> Result<(), String> {
+    if let Some(a) = args.first() {
+        return Err(format!("`cargo xtask qemu` takes no arguments (got `{a}`)"));
+    }
+    let o = closed_loop()?;
+    eprintln!(
+        "  {} steps at 10 kHz of simulated time in {:.1} s wall; step max {} of {} instructions; \
+         {} frames dropped",
+        o.steps, o.wall_seconds, o.step_max_instr, o.deadline_instr, o.dropped
+    );
+    println!("{}", summary(&o));
     Ok(())
+}
+
+/// Part of `cargo xtask test`: the closed loop must track (max|e| after 10 s below
+/// [`MAX_ERROR_BOUND_MM`]) with no fault, every step run and no simulation overrun.
+pub fn check_in_test() -> Result<(), String> {
+    let o = closed_loop()?;
+    println!("{} ({:.1} s wall)", summary(&o), o.wall_seconds);
+    let mut problems = Vec::new();
+    if o.max_error_mm.is_nan() || o.max_error_mm >= MAX_ERROR_BOUND_MM {
+        problems.push(format!(
+            "max|e| {} mm ≥ {} mm",
+            o.max_error_mm, MAX_ERROR_BOUND_MM
+        ));
+    }
+    if o.faults != 0 {
+        problems.push(format!("{} faults", o.faults));
+    }
+    if o.steps != 200_000 {
+        problems.push(format!("{} steps instead of 200000", o.steps));
+    }
+    if o.isr_overruns != 0 || o.plant_failures != 0 {
+        problems.push(format!(
+            "simulation overruns {} / plant failures {}",
+            o.isr_overruns, o.plant_failures
+        ));
+    }
+    if problems.is_empty() {
+        Ok(())
+    } else {
+        Err(format!("QEMU closed loop failed: {}", problems.join("; ")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_the_result_line() {
+        let o = parse(
+            "RESULT max_e_mm=0.2013 faults=0 dropped=3 steps=200000 step_max_instr=2980 \
+             step_last_instr=2940 deadline_instr=13440 subtask_max_rad=0.00025 isr_overruns=0 \
+             plant_failures=0",
+        )
+        .unwrap();
+        assert_eq!(
+            (o.faults, o.dropped, o.steps, o.deadline_instr),
+            (0, 3, 200_000, 13_440)
+        );
+        assert!((o.max_error_mm - 0.2013).abs() < 1e-12);
+        assert!(parse("RESULT faults=0").is_err());
+    }
 }

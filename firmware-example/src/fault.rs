@@ -1,0 +1,172 @@
+//! Fault codes the servo loop latches, and why arming or building it was refused.
+
+use controller_core::stability::SampledDataReport;
+use controller_core::{ConfigError, StepError};
+
+/// `embedded_hal::spi::ErrorKind`, mirrored so that it can derive `defmt::Format`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum SpiFault {
+    /// Data arrived before the previous word was read.
+    Overrun,
+    /// Multiple masters on the bus.
+    ModeFault,
+    /// Frame format error.
+    FrameFormat,
+    /// Chip-select error.
+    ChipSelectFault,
+    /// Anything else the HAL reports.
+    Other,
+}
+
+impl From<embedded_hal::spi::ErrorKind> for SpiFault {
+    fn from(k: embedded_hal::spi::ErrorKind) -> Self {
+        use embedded_hal::spi::ErrorKind as K;
+        match k {
+            K::Overrun => SpiFault::Overrun,
+            K::ModeFault => SpiFault::ModeFault,
+            K::FrameFormat => SpiFault::FrameFormat,
+            K::ChipSelectFault => SpiFault::ChipSelectFault,
+            _ => SpiFault::Other,
+        }
+    }
+}
+
+/// Why one encoder sample was dropped (the HAL error reduced to its kind).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum SampleError {
+    /// The SPI transfer failed.
+    Communication(SpiFault),
+    /// The answer frame had odd parity.
+    Parity,
+    /// The sensor raised its error flag (ERRFL value).
+    Sensor(u16),
+}
+
+/// A latched fault: outputs are in the safe state (zero torque, drivers disabled) until the
+/// application clears it and arms again.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Fault {
+    /// `max_consecutive_bad_frames` bad samples in a row on joint `joint` (0-based).
+    EncoderLost {
+        /// Joint index 0..=2.
+        joint: u8,
+        /// The last sample error.
+        last: SampleError,
+    },
+    /// A step took longer than the deadline (ODrive's CONTROL_DEADLINE_MISSED).
+    DeadlineMissed {
+        /// The step's duration, in counts of the board's cycle counter.
+        duration: u32,
+        /// The deadline, same unit.
+        deadline: u32,
+    },
+    /// The controller refused its inputs or produced a non-finite value.
+    Controller(StepError),
+    /// Writing a motor output (PWM, direction or enable) failed on joint `joint`.
+    MotorOutput {
+        /// Joint index 0..=2.
+        joint: u8,
+    },
+}
+
+impl Fault {
+    /// A stable numeric code for logs, a status register or a host protocol:
+    /// `0x01jj` encoder lost on joint jj, `0x0200` deadline, `0x03nn` controller, `0x04jj` motor.
+    pub fn code(&self) -> u16 {
+        match self {
+            Fault::EncoderLost { joint, .. } => 0x0100 | u16::from(*joint),
+            Fault::DeadlineMissed { .. } => 0x0200,
+            Fault::Controller(e) => {
+                0x0300
+                    | match e {
+                        StepError::NonFinite(_) => 1,
+                        StepError::OutOfRange(_) => 2,
+                        StepError::Numerical => 3,
+                    }
+            }
+            Fault::MotorOutput { joint } => 0x0400 | u16::from(*joint),
+        }
+    }
+}
+
+impl core::fmt::Display for Fault {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            Fault::EncoderLost { joint, last } => write!(f, "encoder {joint} lost ({last:?})"),
+            Fault::DeadlineMissed { duration, deadline } => {
+                write!(
+                    f,
+                    "deadline missed: step took {duration} counts, deadline {deadline}"
+                )
+            }
+            Fault::Controller(e) => write!(f, "controller: {e}"),
+            Fault::MotorOutput { joint } => write!(f, "motor output {joint} failed"),
+        }
+    }
+}
+
+impl core::error::Error for Fault {}
+
+/// Why [`crate::ServoLoop::new`] refused the configuration.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum ConfigureError {
+    /// The controller configuration is invalid.
+    Controller(ConfigError),
+    /// An encoder mounting is invalid (joint index).
+    Encoder(u8),
+    /// A motor configuration is invalid (joint index).
+    Motor(u8),
+    /// The velocity observer cannot run at this bandwidth and rate.
+    Velocity(crate::velocity::VelocityError),
+    /// `max_consecutive_bad_frames` must be ≥ 1, the deadline ≥ 1 count.
+    Limits,
+}
+
+impl core::fmt::Display for ConfigureError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        write!(f, "{self:?}")
+    }
+}
+
+impl core::error::Error for ConfigureError {}
+
+/// Why [`crate::ServoLoop::arm`] refused to enable the drivers.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum ArmError {
+    /// A fault is latched: read it, fix the cause, clear it.
+    Faulted(Fault),
+    /// The sampled-data stability check failed for these gains and this rate.
+    Unstable(SampledDataReport<f32>),
+    /// No good sample from this encoder within `max_consecutive_bad_frames` tries.
+    Encoder {
+        /// Joint index 0..=2.
+        joint: u8,
+        /// The last sample error.
+        last: SampleError,
+    },
+    /// Homing to the given angle failed (non-finite angle).
+    Homing(u8),
+    /// Enabling a driver failed (joint index); all drivers were disabled again.
+    Motor(u8),
+}
+
+impl core::fmt::Display for ArmError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            ArmError::Unstable(r) => write!(
+                f,
+                "sampled-data check failed: T_s = {} s gives loop gain {} (limit {}); \
+                 use T_s below {} s or lower K_r",
+                r.sample_period, r.loop_gain, r.limit, r.max_stable_period
+            ),
+            other => write!(f, "{other:?}"),
+        }
+    }
+}
+
+impl core::error::Error for ArmError {}

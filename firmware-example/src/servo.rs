@@ -1,0 +1,475 @@
+//! The board-independent servo loop: sample encoders → estimate velocity → controller step →
+//! motor outputs, with fault latching, a deadline and the start-up stability gate.
+
+use crate::as5047::{As5047, Error as EncoderError};
+use crate::fault::{ArmError, ConfigureError, Fault, SampleError};
+use crate::motor::{Motor, MotorCommand};
+use crate::timing::TaskTimer;
+use crate::velocity::TrackingObserver;
+use controller_core::stability::{check_sampled_data, ActuationDelay, JointRange, SampledDataReport};
+use controller_core::{
+    Controller, ControllerConfig, DynamicParameters, Flags, StepOutput, SubTask, Trajectory,
+};
+use embedded_hal::digital::OutputPin;
+use embedded_hal::pwm::SetDutyCycle;
+use embedded_hal::spi::SpiDevice;
+use nalgebra::{Vector2, Vector3};
+
+/// The three joint encoders. Implemented for a tuple of three [`As5047`] (each may sit on a
+/// different SPI device type, e.g. one chip-select pin type each).
+pub trait Encoders {
+    /// Reads joint `joint` (0..=2), rad.
+    fn read(&mut self, joint: usize) -> Result<f32, SampleError>;
+    /// Sets joint `joint`'s zero offset so that it reads `angle` now.
+    fn home(&mut self, joint: usize, angle: f32) -> bool;
+}
+
+/// The three motor outputs. Implemented for a tuple of three [`Motor`].
+pub trait Motors {
+    /// Writes the duty for each joint's torque (N·m) at its velocity (rad/s); on failure the
+    /// joint index.
+    fn apply(&mut self, torque: &Vector3<f32>, velocity: &Vector3<f32>) -> Result<[MotorCommand; 3], u8>;
+    /// Zero duty and drivers enabled; on failure the first joint that failed.
+    fn enable(&mut self) -> Result<(), u8>;
+    /// Safe state on every joint (all are tried); on failure the first joint that failed.
+    fn disable(&mut self) -> Result<(), u8>;
+}
+
+fn sample_error<E: embedded_hal::spi::Error>(e: EncoderError<E>) -> SampleError {
+    match e {
+        EncoderError::Communication(c) => SampleError::Communication(c.kind().into()),
+        EncoderError::Parity => SampleError::Parity,
+        EncoderError::Sensor(f) => SampleError::Sensor(f),
+    }
+}
+
+impl<A: SpiDevice<u8>, B: SpiDevice<u8>, C: SpiDevice<u8>> Encoders for (As5047<A>, As5047<B>, As5047<C>) {
+    fn read(&mut self, joint: usize) -> Result<f32, SampleError> {
+        match joint {
+            0 => self.0.read_angle().map_err(sample_error),
+            1 => self.1.read_angle().map_err(sample_error),
+            _ => self.2.read_angle().map_err(sample_error),
+        }
+    }
+
+    fn home(&mut self, joint: usize, angle: f32) -> bool {
+        match joint {
+            0 => self.0.home(angle),
+            1 => self.1.home(angle),
+            _ => self.2.home(angle),
+        }
+    }
+}
+
+impl<P1, D1, E1, P2, D2, E2, P3, D3, E3> Motors for (Motor<P1, D1, E1>, Motor<P2, D2, E2>, Motor<P3, D3, E3>)
+where
+    P1: SetDutyCycle,
+    D1: OutputPin,
+    E1: OutputPin,
+    P2: SetDutyCycle,
+    D2: OutputPin,
+    E2: OutputPin,
+    P3: SetDutyCycle,
+    D3: OutputPin,
+    E3: OutputPin,
+{
+    fn apply(&mut self, torque: &Vector3<f32>, velocity: &Vector3<f32>) -> Result<[MotorCommand; 3], u8> {
+        let a = self.0.apply(torque.x, velocity.x).map_err(|_| 0u8)?;
+        let b = self.1.apply(torque.y, velocity.y).map_err(|_| 1u8)?;
+        let c = self.2.apply(torque.z, velocity.z).map_err(|_| 2u8)?;
+        Ok([a, b, c])
+    }
+
+    fn enable(&mut self) -> Result<(), u8> {
+        self.0.enable().map_err(|_| 0u8)?;
+        self.1.enable().map_err(|_| 1u8)?;
+        self.2.enable().map_err(|_| 2u8)
+    }
+
+    fn disable(&mut self) -> Result<(), u8> {
+        let a = self.0.disable().map_err(|_| 0u8);
+        let b = self.1.disable().map_err(|_| 1u8);
+        let c = self.2.disable().map_err(|_| 2u8);
+        a.and(b).and(c)
+    }
+}
+
+/// How the start-up gate checks the gains against the rate (see
+/// [`controller_core::stability`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct StabilityGate {
+    /// The arm's nominal dynamic parameters (the plant's, not the adaptive estimate φ̂).
+    pub nominal: DynamicParameters<f32>,
+    /// The joint range the arm can reach (where λ_min(M) is searched).
+    pub range: JointRange<f32>,
+    /// When τ takes effect relative to its sample.
+    pub delay: ActuationDelay,
+    /// Safety factor ≥ 1 on the loop gain.
+    pub margin: f32,
+}
+
+/// Everything the servo loop needs besides the hardware; one source of truth per number.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ServoConfig {
+    /// The controller (its `sample_period` is the servo period T_s).
+    pub controller: ControllerConfig<f32>,
+    /// The start-up sampled-data check.
+    pub stability: StabilityGate,
+    /// Bandwidth of the velocity observers, rad/s (b·T_s ≤ 0.5).
+    pub velocity_bandwidth: f32,
+    /// This many bad frames in a row on one joint latch [`Fault::EncoderLost`] (≥ 1).
+    pub max_consecutive_bad_frames: u8,
+    /// The step deadline in counts of the board's cycle counter (≥ 1).
+    pub deadline: u32,
+}
+
+/// Where the loop is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum State {
+    /// Drivers disabled; [`ServoLoop::arm`] to start.
+    Disarmed,
+    /// Running.
+    Armed,
+    /// A fault latched; outputs safe.
+    Faulted(Fault),
+}
+
+/// What one tick measured and commanded.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TickReport {
+    /// Time since arming, s.
+    pub time: f32,
+    /// Joint angles used (last good samples), rad.
+    pub theta: Vector3<f32>,
+    /// Estimated joint velocities, rad/s.
+    pub theta_dot: Vector3<f32>,
+    /// Torque commanded (after the controller's clip), N·m.
+    pub torque: Vector3<f32>,
+    /// e = x_d − x, m.
+    pub task_error: Vector2<f32>,
+    /// y_s.
+    pub subtask_value: f32,
+    /// Controller flags.
+    pub flags: Flags,
+    /// Joints whose sample was dropped this tick (bit j for joint j).
+    pub dropped: u8,
+    /// The motor commands written.
+    pub commands: [MotorCommand; 3],
+}
+
+/// Why a tick did nothing.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum Inactive {
+    /// Not armed.
+    Disarmed,
+    /// A fault is latched (possibly raised by this tick).
+    Faulted(Fault),
+}
+
+/// Counters since construction.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Counters {
+    /// Ticks that ran the controller.
+    pub steps: u32,
+    /// Encoder samples dropped (held at the last good value).
+    pub dropped_frames: u32,
+    /// Faults latched.
+    pub faults: u32,
+}
+
+/// The servo loop over encoders `E`, motors `M`, sub-task `S` and trajectory `R`.
+pub struct ServoLoop<E, M, S, R> {
+    controller: Controller<f32, S>,
+    trajectory: R,
+    encoders: E,
+    motors: M,
+    config: ServoConfig,
+    observers: [TrackingObserver; 3],
+    angles: [f32; 3],
+    bad_frames: [u8; 3],
+    state: State,
+    ticks: u32,
+    timer: TaskTimer,
+    counters: Counters,
+}
+
+impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M, S, R> {
+    /// Validates the configuration and puts the outputs in the safe state.
+    pub fn new(
+        config: ServoConfig,
+        subtask: S,
+        trajectory: R,
+        encoders: E,
+        mut motors: M,
+    ) -> Result<Self, ConfigureError> {
+        let controller = Controller::new(config.controller, subtask).map_err(ConfigureError::Controller)?;
+        let observer = TrackingObserver::new(config.velocity_bandwidth, config.controller.sample_period)
+            .map_err(ConfigureError::Velocity)?;
+        if config.max_consecutive_bad_frames == 0 || config.deadline == 0 {
+            return Err(ConfigureError::Limits);
+        }
+        let _ = motors.disable();
+        Ok(Self {
+            controller,
+            trajectory,
+            encoders,
+            motors,
+            config,
+            observers: [observer; 3],
+            angles: [0.0; 3],
+            bad_frames: [0; 3],
+            state: State::Disarmed,
+            ticks: 0,
+            timer: TaskTimer::default(),
+            counters: Counters::default(),
+        })
+    }
+
+    /// The start-up sampled-data check of the configured gains and rate.
+    pub fn stability_report(&self) -> SampledDataReport<f32> {
+        let g = &self.config.stability;
+        check_sampled_data(&self.config.controller, &g.nominal, &g.range, g.delay, g.margin)
+    }
+
+    /// Runs the stability check, reads every encoder (homing to `home` if given), resets the
+    /// velocity observers and the trajectory clock, and enables the drivers. Refuses (outputs
+    /// left safe) if a fault is latched or any check fails.
+    pub fn arm(&mut self, home: Option<[f32; 3]>) -> Result<SampledDataReport<f32>, ArmError> {
+        if let State::Faulted(f) = self.state {
+            return Err(ArmError::Faulted(f));
+        }
+        let report = self.stability_report();
+        if !report.stable {
+            return Err(ArmError::Unstable(report));
+        }
+        for j in 0..3u8 {
+            let joint = usize::from(j);
+            let mut last = SampleError::Parity;
+            let mut got = None;
+            for _ in 0..self.config.max_consecutive_bad_frames {
+                match self.encoders.read(joint) {
+                    Ok(a) => {
+                        got = Some(a);
+                        break;
+                    }
+                    Err(e) => last = e,
+                }
+            }
+            let Some(mut angle) = got else {
+                return Err(ArmError::Encoder { joint: j, last });
+            };
+            if let Some(h) = home {
+                let target = h.get(joint).copied().unwrap_or(f32::NAN);
+                if !self.encoders.home(joint, target) {
+                    return Err(ArmError::Homing(j));
+                }
+                angle = target;
+            }
+            if let (Some(slot), Some(obs)) = (self.angles.get_mut(joint), self.observers.get_mut(joint)) {
+                *slot = angle;
+                obs.reset(angle);
+            }
+        }
+        if let Err(j) = self.motors.enable() {
+            let _ = self.motors.disable();
+            return Err(ArmError::Motor(j));
+        }
+        self.bad_frames = [0; 3];
+        self.ticks = 0;
+        self.state = State::Armed;
+        Ok(report)
+    }
+
+    /// Outputs safe, state [`State::Disarmed`] (a latched fault stays latched).
+    pub fn disarm(&mut self) {
+        let _ = self.motors.disable();
+        if self.state == State::Armed {
+            self.state = State::Disarmed;
+        }
+    }
+
+    /// Latches `fault`: outputs safe at once.
+    pub fn trip(&mut self, fault: Fault) {
+        let _ = self.motors.disable();
+        if !matches!(self.state, State::Faulted(_)) {
+            self.counters.faults = self.counters.faults.wrapping_add(1);
+            #[cfg(feature = "defmt")]
+            defmt::error!("servo fault {=u16:#x}: {}", fault.code(), fault);
+        }
+        self.state = State::Faulted(fault);
+    }
+
+    /// The latched fault, if any.
+    pub fn fault(&self) -> Option<Fault> {
+        match self.state {
+            State::Faulted(f) => Some(f),
+            _ => None,
+        }
+    }
+
+    /// Clears a latched fault (returning it); the loop is then disarmed and must be armed
+    /// again, which reruns every start-up check.
+    pub fn clear_fault(&mut self) -> Option<Fault> {
+        let f = self.fault();
+        if f.is_some() {
+            self.state = State::Disarmed;
+        }
+        f
+    }
+
+    /// Disarmed, armed or faulted.
+    pub fn state(&self) -> State {
+        self.state
+    }
+
+    /// Step counters.
+    pub fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    /// Last and maximum step duration.
+    pub fn timer(&self) -> TaskTimer {
+        self.timer
+    }
+
+    /// Forgets the maximum step duration.
+    pub fn reset_max_duration(&mut self) {
+        self.timer.reset_max();
+    }
+
+    /// The controller (for φ̂ and its configuration).
+    pub fn controller(&self) -> &Controller<f32, S> {
+        &self.controller
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ServoConfig {
+        &self.config
+    }
+
+    /// Time since arming, s.
+    pub fn time(&self) -> f32 {
+        self.ticks as f32 * self.config.controller.sample_period
+    }
+
+    /// The encoders (for simulation and diagnostics).
+    pub fn encoders_mut(&mut self) -> &mut E {
+        &mut self.encoders
+    }
+
+    /// The motors (for simulation and diagnostics).
+    pub fn motors_mut(&mut self) -> &mut M {
+        &mut self.motors
+    }
+
+    /// One servo period, measured with the board's free-running counter `now`; a step longer
+    /// than the deadline latches [`Fault::DeadlineMissed`] (after its outputs were written,
+    /// which then go safe).
+    pub fn tick_timed(&mut self, mut now: impl FnMut() -> u32) -> Result<TickReport, Inactive> {
+        let start = now();
+        let result = self.tick();
+        let end = now();
+        if self.record_duration(start, end) {
+            Ok(result?)
+        } else {
+            Err(self.inactive())
+        }
+    }
+
+    /// Records a step measured by the board between counter values `start` and `end`;
+    /// `false` (and the fault latched) if it exceeded the deadline.
+    pub fn record_duration(&mut self, start: u32, end: u32) -> bool {
+        let d = self.timer.record(start, end);
+        if d > self.config.deadline && self.state == State::Armed {
+            self.trip(Fault::DeadlineMissed {
+                duration: d,
+                deadline: self.config.deadline,
+            });
+            return false;
+        }
+        true
+    }
+
+    fn inactive(&self) -> Inactive {
+        match self.state {
+            State::Faulted(f) => Inactive::Faulted(f),
+            _ => Inactive::Disarmed,
+        }
+    }
+
+    /// One servo period: sample, estimate, step, write the outputs.
+    pub fn tick(&mut self) -> Result<TickReport, Inactive> {
+        if self.state != State::Armed {
+            return Err(self.inactive());
+        }
+        let mut dropped = 0u8;
+        let mut theta_dot = [0.0f32; 3];
+        for joint in 0..3usize {
+            let sample = self.encoders.read(joint);
+            let (Some(angle), Some(obs), Some(bad), Some(rate)) = (
+                self.angles.get_mut(joint),
+                self.observers.get_mut(joint),
+                self.bad_frames.get_mut(joint),
+                theta_dot.get_mut(joint),
+            ) else {
+                continue;
+            };
+            match sample {
+                Ok(a) => {
+                    *angle = a;
+                    *bad = 0;
+                    *rate = obs.update(a);
+                }
+                Err(e) => {
+                    // Drop the frame: hold the last good angle, let the observer coast.
+                    dropped |= 1 << joint;
+                    self.counters.dropped_frames = self.counters.dropped_frames.wrapping_add(1);
+                    *bad = bad.saturating_add(1);
+                    *rate = obs.predict();
+                    if *bad >= self.config.max_consecutive_bad_frames {
+                        self.trip(Fault::EncoderLost {
+                            joint: joint as u8,
+                            last: e,
+                        });
+                        return Err(self.inactive());
+                    }
+                }
+            }
+        }
+        let theta = Vector3::from(self.angles);
+        let theta_dot = Vector3::from(theta_dot);
+        let time = self.time();
+        let desired = self.trajectory.sample(time);
+        let out: StepOutput<f32> = match self.controller.step(&theta, &theta_dot, &desired) {
+            Ok(o) => o,
+            Err(e) => {
+                self.trip(Fault::Controller(e));
+                return Err(self.inactive());
+            }
+        };
+        let commands = match self.motors.apply(&out.torque, &theta_dot) {
+            Ok(c) => c,
+            Err(joint) => {
+                self.trip(Fault::MotorOutput { joint });
+                return Err(self.inactive());
+            }
+        };
+        self.ticks = self.ticks.wrapping_add(1);
+        self.counters.steps = self.counters.steps.wrapping_add(1);
+        Ok(TickReport {
+            time,
+            theta,
+            theta_dot,
+            torque: out.torque,
+            task_error: out.task_error,
+            subtask_value: out.subtask_value,
+            flags: out.flags,
+            dropped,
+            commands,
+        })
+    }
+}

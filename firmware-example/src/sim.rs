@@ -1,0 +1,357 @@
+//! A simulated rig: the arm's rigid-body model as the plant, and fake AS5047P encoders,
+//! PWM outputs and pins that the real servo-loop code drives. Used by the host
+//! hardware-in-the-loop test (plant in f64) and by the QEMU binary (plant in f32 on the
+//! target). Nothing here is needed on a real board.
+
+use crate::as5047::{answer_frame, with_even_parity, ANGLECOM, COUNTS_PER_TURN, ERRFL};
+use crate::motor::{Motor, MotorConfig};
+use controller_core::model::dynamics::forward_dynamics;
+use controller_core::model::trig::JointTrig;
+use controller_core::{ArmGeometry, DynamicParameters, Real};
+use core::convert::Infallible;
+use embedded_hal::digital::{ErrorType as PinErrorType, OutputPin};
+use embedded_hal::pwm::{ErrorType as PwmErrorType, SetDutyCycle};
+use embedded_hal::spi::{self, ErrorType as SpiErrorType, Operation, SpiDevice};
+use nalgebra::Vector3;
+
+/// The arm: θ, θ̇ integrated by classical Runge–Kutta under a torque that may depend on
+/// the state (a motor's back-EMF does).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plant<T: Real> {
+    /// Link lengths and g.
+    pub geometry: ArmGeometry<T>,
+    /// The true dynamic parameters.
+    pub params: DynamicParameters<T>,
+    /// θ, rad.
+    pub theta: Vector3<T>,
+    /// θ̇, rad/s.
+    pub theta_dot: Vector3<T>,
+}
+
+impl<T: Real> Plant<T> {
+    /// The paper's arm at rest at `theta`.
+    pub fn paper(theta: Vector3<T>) -> Self {
+        Self {
+            geometry: ArmGeometry::paper(),
+            params: DynamicParameters::paper(),
+            theta,
+            theta_dot: Vector3::zeros(),
+        }
+    }
+
+    fn accel(&self, theta: &Vector3<T>, theta_dot: &Vector3<T>, torque: &Vector3<T>) -> Option<Vector3<T>> {
+        let trig = JointTrig::new(theta);
+        forward_dynamics(&self.geometry, &self.params, &trig, theta_dot, torque)
+    }
+
+    fn rk4(
+        &self,
+        q: &Vector3<T>,
+        v: &Vector3<T>,
+        h: T,
+        torque: &impl Fn(&Vector3<T>) -> Vector3<T>,
+    ) -> Option<(Vector3<T>, Vector3<T>)> {
+        let half = h * T::lit(0.5);
+        let two = T::lit(2.0);
+        let f = |q: &Vector3<T>, v: &Vector3<T>| self.accel(q, v, &torque(v));
+        let a1 = f(q, v)?;
+        let (q2, v2) = (q + v * half, v + a1 * half);
+        let a2 = f(&q2, &v2)?;
+        let (q3, v3) = (q + v2 * half, v + a2 * half);
+        let a3 = f(&q3, &v3)?;
+        let (q4, v4) = (q + v3 * h, v + a3 * h);
+        let a4 = f(&q4, &v4)?;
+        let sixth = h / T::lit(6.0);
+        Some((
+            q + (v + v2 * two + v3 * two + v4) * sixth,
+            v + (a1 + a2 * two + a3 * two + a4) * sixth,
+        ))
+    }
+
+    /// Advances by `dt` in `substeps` RK4 steps with τ = `torque(θ̇)`; `false` (state
+    /// unchanged) if the model failed or went non-finite.
+    pub fn advance(&mut self, dt: T, substeps: u32, torque: impl Fn(&Vector3<T>) -> Vector3<T>) -> bool {
+        let n = substeps.max(1);
+        let h = dt / T::lit(f64::from(n));
+        let (mut q, mut v) = (self.theta, self.theta_dot);
+        for _ in 0..n {
+            match self.rk4(&q, &v, h, &torque) {
+                Some((q1, v1)) => (q, v) = (q1, v1),
+                None => return false,
+            }
+        }
+        if q.iter().chain(v.iter()).all(|x| x.finite()) {
+            self.theta = q;
+            self.theta_dot = v;
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// The error of the fake SPI bus (injected on purpose).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct SimSpiError;
+
+impl spi::Error for SimSpiError {
+    fn kind(&self) -> spi::ErrorKind {
+        spi::ErrorKind::Other
+    }
+}
+
+/// Faults to inject into the next frames of a [`SimEncoder`].
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct Injection {
+    /// Flip one bit of this many answer frames (bad parity).
+    pub bad_parity: u32,
+    /// Raise the error flag on this many angle answers.
+    pub error_flag: u32,
+    /// Fail this many transactions at the bus level.
+    pub spi_errors: u32,
+}
+
+/// A fake AS5047P: answers each command in the next frame with the quantised angle of a
+/// shaft whose angle the simulation sets.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SimEncoder {
+    shaft: f32,
+    next_answer: u16,
+    error_register: u16,
+    /// Faults to inject.
+    pub inject: Injection,
+    /// Frames clocked.
+    pub frames: u32,
+}
+
+impl SimEncoder {
+    /// A sensor at shaft angle 0.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Sets the shaft angle (rad, any value; the sensor sees it modulo one turn).
+    pub fn set_shaft_angle(&mut self, angle: f32) {
+        self.shaft = angle;
+    }
+
+    /// The 14-bit count the sensor would report now.
+    pub fn counts(&self) -> u16 {
+        let turns = self.shaft / core::f32::consts::TAU;
+        let frac = turns - nalgebra::ComplexField::floor(turns);
+        ((frac * COUNTS_PER_TURN as f32) as i32).rem_euclid(COUNTS_PER_TURN) as u16
+    }
+
+    fn clock(&mut self, command: u16) -> u16 {
+        self.frames = self.frames.wrapping_add(1);
+        let mut out = self.next_answer;
+        if self.inject.bad_parity > 0 {
+            self.inject.bad_parity -= 1;
+            out ^= 1;
+        }
+        let address = command & 0x3FFF;
+        let parity_ok = command.count_ones() % 2 == 0;
+        self.next_answer = if !parity_ok {
+            self.error_register |= 1 << 2; // PARERR
+            answer_frame(0, true)
+        } else if address == ANGLECOM {
+            let flag = self.inject.error_flag > 0;
+            if flag {
+                self.inject.error_flag -= 1;
+                self.error_register |= 1 << 1; // INVCOMM as a stand-in
+            }
+            answer_frame(self.counts(), flag)
+        } else if address == ERRFL {
+            let e = self.error_register;
+            self.error_register = 0;
+            answer_frame(e, false)
+        } else {
+            with_even_parity(0)
+        };
+        out
+    }
+}
+
+impl SpiErrorType for SimEncoder {
+    type Error = SimSpiError;
+}
+
+impl SpiDevice<u8> for SimEncoder {
+    fn transaction(&mut self, operations: &mut [Operation<'_, u8>]) -> Result<(), SimSpiError> {
+        if self.inject.spi_errors > 0 {
+            self.inject.spi_errors -= 1;
+            return Err(SimSpiError);
+        }
+        for op in operations {
+            match op {
+                Operation::TransferInPlace([hi, lo]) => {
+                    let answer = self.clock(u16::from_be_bytes([*hi, *lo]));
+                    [*hi, *lo] = answer.to_be_bytes();
+                }
+                _ => return Err(SimSpiError),
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A fake PWM channel that remembers its compare value.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SimPwm {
+    /// Full-scale compare value.
+    pub max: u16,
+    /// The compare value written last.
+    pub duty: u16,
+}
+
+impl SimPwm {
+    /// A channel with full scale `max` (e.g. 4200 for 168 MHz / 2 / 20 kHz centre-aligned).
+    pub fn new(max: u16) -> Self {
+        Self { max, duty: 0 }
+    }
+}
+
+impl PwmErrorType for SimPwm {
+    type Error = Infallible;
+}
+
+impl SetDutyCycle for SimPwm {
+    fn max_duty_cycle(&self) -> u16 {
+        self.max
+    }
+
+    fn set_duty_cycle(&mut self, duty: u16) -> Result<(), Infallible> {
+        self.duty = duty.min(self.max);
+        Ok(())
+    }
+}
+
+/// A fake push-pull output.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct SimPin {
+    /// The level written last.
+    pub high: bool,
+}
+
+impl PinErrorType for SimPin {
+    type Error = Infallible;
+}
+
+impl OutputPin for SimPin {
+    fn set_low(&mut self) -> Result<(), Infallible> {
+        self.high = false;
+        Ok(())
+    }
+
+    fn set_high(&mut self) -> Result<(), Infallible> {
+        self.high = true;
+        Ok(())
+    }
+}
+
+/// A simulated joint drive.
+pub type SimMotor = Motor<SimPwm, SimPin, SimPin>;
+
+/// The bridge voltage a [`SimMotor`]'s outputs apply, V (0 when disabled).
+pub fn bridge_voltage(motor: &mut SimMotor) -> f32 {
+    let cfg = *motor.config();
+    let (dir, en) = motor.pins_mut();
+    let (dir, en) = (dir.high, en.high);
+    let pwm = *motor.pwm_mut();
+    if !en || pwm.max == 0 {
+        return 0.0;
+    }
+    let v = f32::from(pwm.duty) / f32::from(pwm.max) * cfg.bus_voltage;
+    if dir {
+        v
+    } else {
+        -v
+    }
+}
+
+/// Joint torque of a resistive motor with back-EMF at bridge voltage `volts` and joint
+/// velocity `velocity`: i = (u − k_e N θ̇)/R, τ = k_t N i (inductance neglected: its time
+/// constant is far below the servo period for the motors this example assumes).
+pub fn joint_torque<T: Real>(cfg: &MotorConfig, volts: T, velocity: T) -> T {
+    let ktn = T::lit(f64::from(cfg.torque_constant * cfg.gear_ratio));
+    let dir = T::lit(f64::from(cfg.direction));
+    let r = T::lit(f64::from(cfg.winding_resistance));
+    let current = (volts - ktn * dir * velocity) / r;
+    ktn * dir * current
+}
+
+/// The three simulated encoders as the servo loop holds them.
+pub type SimEncoders = (
+    crate::As5047<SimEncoder>,
+    crate::As5047<SimEncoder>,
+    crate::As5047<SimEncoder>,
+);
+/// The three simulated drives as the servo loop holds them.
+pub type SimMotors = (SimMotor, SimMotor, SimMotor);
+
+/// Fake encoders with the rig's mounting; each shaft starts at an arbitrary angle
+/// (`shaft_offsets`, rad) that homing must take out.
+pub fn sim_encoders(config: crate::EncoderConfig) -> SimEncoders {
+    let e = || crate::As5047::new(SimEncoder::new(), config);
+    (e(), e(), e())
+}
+
+/// Fake drives with PWM full scale `pwm_max`.
+pub fn sim_motors(config: MotorConfig, pwm_max: u16) -> SimMotors {
+    let m = || Motor::new(SimPwm::new(pwm_max), SimPin::default(), SimPin::default(), config);
+    (m(), m(), m())
+}
+
+/// The physical world between two servo ticks, for a servo loop over the simulated
+/// hardware: the plant and where each encoder's magnet sits relative to the joint.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Rig<T: Real> {
+    /// The arm.
+    pub plant: Plant<T>,
+    /// Shaft angle at joint angle 0, per encoder, rad (unknown to the firmware).
+    pub shaft_offsets: [f32; 3],
+    /// RK4 steps per servo period.
+    pub substeps: u32,
+}
+
+impl<T: Real> Rig<T> {
+    /// Writes the shaft angles of the current joint angles into the fake encoders.
+    pub fn sense(&self, encoders: &mut SimEncoders) {
+        let q = &self.plant.theta;
+        let shaft = |j: usize, e: &crate::As5047<SimEncoder>| {
+            let c = e.config();
+            let joint = q.get(j).copied().unwrap_or_else(T::zero);
+            let off = self.shaft_offsets.get(j).copied().unwrap_or(0.0);
+            (joint * T::lit(f64::from(c.gear_ratio * c.direction))).to_f64() as f32 + off
+        };
+        let a = shaft(0, &encoders.0);
+        let b = shaft(1, &encoders.1);
+        let c = shaft(2, &encoders.2);
+        encoders.0.spi_mut().set_shaft_angle(a);
+        encoders.1.spi_mut().set_shaft_angle(b);
+        encoders.2.spi_mut().set_shaft_angle(c);
+    }
+
+    /// Advances the plant by `dt` under the voltages the drives apply now (held over the
+    /// period, as PWM holds them); `false` if the model failed.
+    pub fn actuate(&mut self, motors: &mut SimMotors, dt: T) -> bool {
+        let volts = [
+            bridge_voltage(&mut motors.0),
+            bridge_voltage(&mut motors.1),
+            bridge_voltage(&mut motors.2),
+        ]
+        .map(|v| T::lit(f64::from(v)));
+        let cfg = [*motors.0.config(), *motors.1.config(), *motors.2.config()];
+        let [c0, c1, c2] = &cfg;
+        let [v0, v1, v2] = volts;
+        self.plant.advance(dt, self.substeps, |w| {
+            Vector3::new(
+                joint_torque(c0, v0, w.x),
+                joint_torque(c1, v1, w.y),
+                joint_torque(c2, v2, w.z),
+            )
+        })
+    }
+}

@@ -1,0 +1,107 @@
+//! Hardware-in-the-loop on the host: the real servo loop (encoder driver, velocity observer,
+//! motor outputs, fault handling) drives fake AS5047P encoders and PWM outputs backed by the
+//! plant model in f64, tracking the paper's circle with the sub-task θ₂ → 1 rad on.
+
+use controller_core::model::kinematics::Kinematics;
+use controller_core::model::trig::JointTrig;
+use controller_core::stability::ActuationDelay;
+use controller_core::{AnySubTask, ArmGeometry, Circle, Joint, JointTarget, Trajectory};
+use firmware_example::board;
+use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig, SimEncoders, SimMotors};
+use firmware_example::{ServoLoop, State};
+use nalgebra::Vector3;
+
+type Servo = ServoLoop<SimEncoders, SimMotors, AnySubTask<f32>, Circle<f32>>;
+
+struct Run {
+    max_error_10_20: f64,
+    max_subtask_10_20: f64,
+    max_estimate_error_10_20: f32,
+    faults: u32,
+    dropped: u32,
+    state: State,
+}
+
+fn setup(rate_hz: f32) -> (Servo, Rig<f64>) {
+    let home = board::HOME;
+    let rig = Rig {
+        plant: Plant::<f64>::paper(Vector3::from(home.map(f64::from))),
+        shaft_offsets: [0.7, -2.1, 3.0],
+        substeps: 1,
+    };
+    let subtask = AnySubTask::JointTarget(JointTarget {
+        joint: Joint::Second,
+        target: 1.0,
+    });
+    let mut servo = ServoLoop::new(
+        board::servo_config(rate_hz, u32::MAX, ActuationDelay::None),
+        subtask,
+        Circle::paper(),
+        sim_encoders(board::encoder()),
+        sim_motors(board::motor(), board::PWM_MAX),
+    )
+    .expect("valid configuration");
+    rig.sense(servo.encoders_mut());
+    servo.arm(Some(home)).expect("arms");
+    (servo, rig)
+}
+
+fn run(servo: &mut Servo, rig: &mut Rig<f64>, seconds: f64, mut each: impl FnMut(u32, &mut Servo)) -> Run {
+    let dt = f64::from(servo.config().controller.sample_period);
+    let n = (seconds / dt).round() as u32;
+    let circle = Circle::<f64>::paper();
+    let geometry = ArmGeometry::<f64>::paper();
+    let mut out = Run {
+        max_error_10_20: 0.0,
+        max_subtask_10_20: 0.0,
+        max_estimate_error_10_20: 0.0,
+        faults: 0,
+        dropped: 0,
+        state: State::Armed,
+    };
+    for k in 0..n {
+        each(k, servo);
+        let report = servo.tick();
+        assert!(rig.actuate(servo.motors_mut(), dt), "plant failed at tick {k}");
+        rig.sense(servo.encoders_mut());
+        let t = f64::from(k + 1) * dt;
+        if t >= 10.0 {
+            let trig = JointTrig::new(&rig.plant.theta);
+            let x = Kinematics::new(&geometry, &trig, &Vector3::zeros()).position;
+            let e = (circle.sample(t).position - x).norm();
+            out.max_error_10_20 = out.max_error_10_20.max(e);
+            out.max_subtask_10_20 = out.max_subtask_10_20.max((rig.plant.theta.y - 1.0).abs());
+            if let Ok(r) = report {
+                let est = (r.theta.map(f64::from) - rig.plant.theta).amax() as f32;
+                out.max_estimate_error_10_20 = out.max_estimate_error_10_20.max(est);
+            }
+        }
+    }
+    out.faults = servo.counters().faults;
+    out.dropped = servo.counters().dropped_frames;
+    out.state = servo.state();
+    out
+}
+
+#[test]
+fn tracks_the_circle_through_quantised_encoders_with_the_subtask_on() {
+    let (mut servo, mut rig) = setup(10_000.0);
+    let r = run(&mut servo, &mut rig, 20.0, |_, _| {});
+    eprintln!(
+        "HIL 10 kHz: max|e| 10-20 s = {:.3} mm, max|θ₂−1| = {:.4} rad, max angle error = {:.2e} rad, faults = {}",
+        r.max_error_10_20 * 1e3,
+        r.max_subtask_10_20,
+        r.max_estimate_error_10_20,
+        r.faults
+    );
+    assert_eq!(r.state, State::Armed);
+    assert_eq!(r.faults, 0);
+    assert!(r.max_error_10_20 < 2e-3, "max|e| = {} m", r.max_error_10_20);
+    assert!(
+        r.max_subtask_10_20 < 0.02,
+        "sub-task error {}",
+        r.max_subtask_10_20
+    );
+    // Homing took out the shaft offsets: the firmware's angle is the plant's to ~1 count.
+    assert!(r.max_estimate_error_10_20 < 1e-3);
+}
