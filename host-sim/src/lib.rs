@@ -1,0 +1,13 @@
+//! host-sim: closed-loop simulation of controller-core's task-space controllers against a
+//! model of the 3R arm — the paper's Section V and beyond.
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+pub mod model;
+pub mod ode;
+pub mod output;
+pub mod plant;
+pub mod plots;
+pub mod runner;
+pub mod scenario;
+pub mod sim;

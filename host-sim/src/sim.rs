@@ -1,0 +1,512 @@
+//! Closed-loop simulation: controller-core against the true plant, in continuous time or
+//! sampled data.
+
+use crate::ode::{rk4_interval, Dopri5, OdeError, OdeStats};
+use crate::plant::{Plant, PlantError};
+use crate::scenario::{Built, NoiseSpec, Scenario, SimulationSpec};
+use controller_core::model::dynamics;
+use controller_core::model::kinematics::Kinematics;
+use controller_core::model::trig::JointTrig;
+use controller_core::subtask::SubTask;
+use controller_core::{
+    AnySubTask, Controller, ModelKnowledge, NullSpaceLaw, ParameterVector, StepError, Trajectory,
+};
+use nalgebra::{SVector, Vector3};
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use serde::Serialize;
+use std::time::Instant;
+
+/// One row of the output (all SI units).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sample {
+    /// s.
+    pub t: f64,
+    /// rad.
+    pub theta: [f64; 3],
+    /// rad/s.
+    pub dtheta: [f64; 3],
+    /// End-effector [X, Z], m.
+    pub x: [f64; 2],
+    /// Desired [X, Z], m.
+    pub xd: [f64; 2],
+    /// e = x_d − x, m.
+    pub e: [f64; 2],
+    /// y_s(θ) of the scenario's sub-task (0 if it has none), rad.
+    pub ys: f64,
+    /// Applied τ (held value in sampled mode), N·m.
+    pub tau: [f64; 3],
+    /// φ̂ (or φ for the exact-model controller).
+    pub phihat: [f64; 12],
+    /// V = ½eᵀe + ½rᵀMr [+ ½y_s²] [+ ½φ̃ᵀΓ⁻¹φ̃] (eq. 27 / V₂), with the true M and φ.
+    pub lyapunov: f64,
+    /// V₁ = ½eᵀe + ½rᵀMr [+ ½y_s²]: the tracking part of V (eq. 27).
+    pub lyapunov_tracking: f64,
+    /// r = r_a − θ̇, rad/s.
+    pub r: [f64; 3],
+}
+
+/// How the run ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "status", rename_all = "snake_case")]
+pub enum Outcome {
+    /// Ran to the end.
+    Completed,
+    /// Stopped early: the controller refused a state or the integration broke down.
+    Failed {
+        /// s.
+        t: f64,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// A finished run.
+#[derive(Debug, Clone)]
+pub struct RunResult {
+    /// Samples on the output grid.
+    pub samples: Vec<Sample>,
+    /// Completed or failed.
+    pub outcome: Outcome,
+    /// Controller steps (sampled) or RHS evaluations (continuous).
+    pub control_evaluations: u64,
+    /// Integrator counters (continuous mode).
+    pub ode_stats: OdeStats,
+    /// Wall-clock time of the simulation loop, s.
+    pub wall_seconds: f64,
+}
+
+/// Why a right-hand side or a step failed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SimFailure {
+    /// The controller refused the state.
+    Controller(StepError),
+    /// The plant refused the state.
+    Plant,
+}
+
+impl From<PlantError> for SimFailure {
+    fn from(_: PlantError) -> Self {
+        SimFailure::Plant
+    }
+}
+
+impl std::fmt::Display for SimFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SimFailure::Controller(e) => write!(f, "controller refused the state: {e}"),
+            SimFailure::Plant => write!(f, "plant: M(θ) not positive definite or a non-finite state"),
+        }
+    }
+}
+
+/// Options a caller may override without editing the scenario.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct RunOptions {
+    /// Record samples (false for benchmarks and boundary searches).
+    pub no_samples: bool,
+    /// Stop once ‖e‖ exceeds this, m (for stability searches).
+    pub abort_error: Option<f64>,
+}
+
+type Ctrl = Controller<f64, AnySubTask<f64>>;
+
+struct Recorder<'a> {
+    built: &'a Built,
+    controller: &'a Ctrl,
+    gamma: Option<ParameterVector<f64>>,
+    true_phi: ParameterVector<f64>,
+    samples: Vec<Sample>,
+    keep: bool,
+}
+
+impl Recorder<'_> {
+    /// Logs the true state at t with the applied τ and the current φ̂. Returns ‖e‖.
+    fn log(
+        &mut self,
+        t: f64,
+        theta: &Vector3<f64>,
+        dtheta: &Vector3<f64>,
+        tau: &Vector3<f64>,
+        phi: &ParameterVector<f64>,
+    ) -> f64 {
+        let desired = self.built.trajectory.sample(t);
+        let trig = JointTrig::new(theta);
+        let kin = Kinematics::new(&self.built.plant.geometry, &trig, dtheta);
+        let e = desired.position - kin.position;
+        if !self.keep {
+            return e.norm();
+        }
+        let ys = self
+            .built
+            .monitored_subtask
+            .map(|s| s.evaluate(theta, dtheta, &trig).value)
+            .unwrap_or(0.0);
+        // r from the law at the true state (the measurement may be noisy).
+        let r = self
+            .controller
+            .evaluate_with(phi, theta, dtheta, &desired)
+            .map(|ev| ev.filtered_error)
+            .unwrap_or(Vector3::repeat(f64::NAN));
+        let m = dynamics::inertia(&self.built.plant.params, &trig);
+        let mut v = 0.5 * e.norm_squared() + 0.5 * r.dot(&(m * r));
+        if self.built.config.null_space != NullSpaceLaw::None {
+            v += 0.5 * ys * ys;
+        }
+        let v1 = v;
+        if let Some(gamma) = &self.gamma {
+            let identifiable = if self.built.plant.geometry.gravity == 0.0 {
+                9
+            } else {
+                12
+            };
+            for i in 0..identifiable {
+                let d = self.true_phi[i] - phi[i];
+                v += 0.5 * d * d / gamma[i];
+            }
+        }
+        self.samples.push(Sample {
+            t,
+            theta: (*theta).into(),
+            dtheta: (*dtheta).into(),
+            x: kin.position.into(),
+            xd: desired.position.into(),
+            e: e.into(),
+            ys,
+            tau: (*tau).into(),
+            phihat: (*phi).into(),
+            lyapunov: v,
+            lyapunov_tracking: v1,
+            r: r.into(),
+        });
+        e.norm()
+    }
+}
+
+/// The time of grid point j for a period `dt`, computed as j / (1/dt) when 1/dt is an
+/// integer so that CSV times print exactly (20.016, not 20.016000000000002).
+pub fn grid_time(j: u64, dt: f64) -> f64 {
+    let per_second = 1.0 / dt;
+    if (per_second - per_second.round()).abs() < 1e-9 * per_second {
+        j as f64 / per_second.round()
+    } else {
+        j as f64 * dt
+    }
+}
+
+/// Builds and runs a scenario.
+pub fn run(scenario: &Scenario, options: RunOptions) -> Result<RunResult, String> {
+    let built = scenario
+        .build()
+        .map_err(|(f, m)| format!("scenario `{}`: field `{f}`: {m}", scenario.name))?;
+    run_built(scenario, &built, options)
+}
+
+/// Runs an already built scenario (lets sweeps change the plant or the state).
+pub fn run_built(scenario: &Scenario, built: &Built, options: RunOptions) -> Result<RunResult, String> {
+    let controller =
+        Controller::new(built.config, built.subtask).map_err(|e| format!("controller configuration: {e}"))?;
+    let gamma = match &built.config.model {
+        ModelKnowledge::Adaptive(a) => Some(a.gamma),
+        ModelKnowledge::Exact(_) => None,
+    };
+    let n_out = (scenario.duration / scenario.output_period).round() as usize;
+    let recorder = Recorder {
+        built,
+        controller: &controller,
+        gamma,
+        true_phi: built.plant.params.to_vector(),
+        samples: Vec::with_capacity(if options.no_samples { 0 } else { n_out + 1 }),
+        keep: !options.no_samples,
+    };
+    let theta0 = Vector3::from(scenario.initial.theta);
+    let dtheta0 = Vector3::from(scenario.initial.dtheta);
+    let start = Instant::now();
+    let result = match scenario.simulation {
+        SimulationSpec::Continuous { rtol, atol } => run_continuous(
+            scenario,
+            built,
+            &controller,
+            recorder,
+            theta0,
+            dtheta0,
+            rtol,
+            atol,
+            options,
+        ),
+        SimulationSpec::Sampled { rate_hz, max_substep } => run_sampled(
+            scenario,
+            built,
+            controller.clone(),
+            recorder,
+            theta0,
+            dtheta0,
+            rate_hz,
+            max_substep,
+            options,
+        ),
+    };
+    let mut result = result;
+    result.wall_seconds = start.elapsed().as_secs_f64();
+    Ok(result)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_continuous(
+    scenario: &Scenario,
+    built: &Built,
+    controller: &Ctrl,
+    mut recorder: Recorder<'_>,
+    theta0: Vector3<f64>,
+    dtheta0: Vector3<f64>,
+    rtol: f64,
+    atol: f64,
+    options: RunOptions,
+) -> RunResult {
+    let plant: Plant = built.plant;
+    let mut evaluations = 0u64;
+    // State y = [θ, θ̇, φ̂]; the law is evaluated inside the RHS.
+    let split = |y: &SVector<f64, 18>| {
+        (
+            y.fixed_rows::<3>(0).into_owned(),
+            y.fixed_rows::<3>(3).into_owned(),
+            y.fixed_rows::<12>(6).into_owned(),
+        )
+    };
+    let torque_at = |t: f64,
+                     y: &SVector<f64, 18>|
+     -> Result<(Vector3<f64>, ParameterVector<f64>), SimFailure> {
+        let (theta, dtheta, phi) = split(y);
+        let desired = built.trajectory.sample(t);
+        let ev = controller
+            .evaluate_with(&phi, &theta, &dtheta, &desired)
+            .map_err(SimFailure::Controller)?;
+        let (tau, saturated) = controller.saturate(&ev.torque);
+        let freeze = matches!(&built.config.model, ModelKnowledge::Adaptive(a) if a.freeze_when_saturated);
+        let rate = if saturated && freeze {
+            ParameterVector::zeros()
+        } else {
+            controller.parameter_rate(&ev)
+        };
+        Ok((tau, rate))
+    };
+    let mut rhs = |t: f64, y: &SVector<f64, 18>| -> Result<SVector<f64, 18>, SimFailure> {
+        evaluations += 1;
+        let (tau, rate) = torque_at(t, y)?;
+        let (theta, dtheta, _) = split(y);
+        let acc = plant.acceleration(&theta, &dtheta, &tau)?;
+        let mut d = SVector::<f64, 18>::zeros();
+        d.fixed_rows_mut::<3>(0).copy_from(&dtheta);
+        d.fixed_rows_mut::<3>(3).copy_from(&acc);
+        d.fixed_rows_mut::<12>(6).copy_from(&rate);
+        Ok(d)
+    };
+    let mut y = SVector::<f64, 18>::zeros();
+    y.fixed_rows_mut::<3>(0).copy_from(&theta0);
+    y.fixed_rows_mut::<3>(3).copy_from(&dtheta0);
+    y.fixed_rows_mut::<12>(6).copy_from(controller.parameters());
+    let mut ode = Dopri5::<18>::new(rtol, atol);
+    ode.max_step = scenario.output_period;
+    let n_out = (scenario.duration / scenario.output_period).round() as usize;
+    let mut outcome = Outcome::Completed;
+    let mut t = 0.0;
+    for j in 0..=n_out {
+        let t_j = grid_time(j as u64, scenario.output_period);
+        if j > 0 {
+            if let Err(e) = ode.advance(&mut rhs, t, &mut y, t_j) {
+                let reason = match e {
+                    OdeError::Rhs(f) => f.to_string(),
+                    OdeError::StepTooSmall { t } => format!("integrator step size underflow at t = {t:.6} s"),
+                };
+                outcome = Outcome::Failed { t, reason };
+                break;
+            }
+            t = t_j;
+        }
+        let tau = match torque_at(t, &y) {
+            Ok((tau, _)) => tau,
+            Err(f) => {
+                outcome = Outcome::Failed {
+                    t,
+                    reason: f.to_string(),
+                };
+                break;
+            }
+        };
+        let (theta, dtheta, phi) = split(&y);
+        let e = recorder.log(t, &theta, &dtheta, &tau, &phi);
+        if let Some(limit) = options.abort_error {
+            if e > limit {
+                outcome = Outcome::Failed {
+                    t,
+                    reason: format!("‖e‖ = {e:.3} m exceeded {limit} m"),
+                };
+                break;
+            }
+        }
+    }
+    RunResult {
+        samples: recorder.samples,
+        outcome,
+        control_evaluations: evaluations,
+        ode_stats: ode.stats,
+        wall_seconds: 0.0,
+    }
+}
+
+/// The sensor of the sampled-data loop: Gaussian noise and encoder quantisation.
+struct Sensor {
+    rng: rand::rngs::Xoshiro256PlusPlus,
+    theta: Option<Normal<f64>>,
+    dtheta: Option<Normal<f64>>,
+    quantum: Option<f64>,
+}
+
+impl Sensor {
+    fn new(noise: Option<&NoiseSpec>) -> Self {
+        let normal = |s: f64| (s > 0.0).then(|| Normal::new(0.0, s).ok()).flatten();
+        Self {
+            rng: rand::rngs::Xoshiro256PlusPlus::seed_from_u64(noise.map_or(0, |n| n.seed)),
+            theta: noise.and_then(|n| normal(n.theta_std)),
+            dtheta: noise.and_then(|n| normal(n.dtheta_std)),
+            quantum: noise
+                .and_then(|n| n.encoder_bits)
+                .map(|b| std::f64::consts::TAU / (1u64 << b) as f64),
+        }
+    }
+
+    fn measure(&mut self, theta: &Vector3<f64>, dtheta: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        let mut th = *theta;
+        let mut dth = *dtheta;
+        if let Some(n) = &self.theta {
+            th = th.map(|v| v + n.sample(&mut self.rng));
+        }
+        if let Some(q) = self.quantum {
+            th = th.map(|v| (v / q).round() * q);
+        }
+        if let Some(n) = &self.dtheta {
+            dth = dth.map(|v| v + n.sample(&mut self.rng));
+        }
+        (th, dth)
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_sampled(
+    scenario: &Scenario,
+    built: &Built,
+    mut controller: Ctrl,
+    mut recorder: Recorder<'_>,
+    theta0: Vector3<f64>,
+    dtheta0: Vector3<f64>,
+    rate_hz: f64,
+    max_substep: f64,
+    options: RunOptions,
+) -> RunResult {
+    let plant = built.plant;
+    let ts = 1.0 / rate_hz;
+    let dt_out = scenario.output_period;
+    let n_ticks = (scenario.duration * rate_hz).round() as u64;
+    let t_end = scenario.duration;
+    let mut sensor = Sensor::new(scenario.noise.as_ref());
+    let mut y = SVector::<f64, 6>::zeros();
+    y.fixed_rows_mut::<3>(0).copy_from(&theta0);
+    y.fixed_rows_mut::<3>(3).copy_from(&dtheta0);
+    let mut next_out = 0u64;
+    let mut outcome = Outcome::Completed;
+    let mut steps = 0u64;
+    let mut tau = Vector3::zeros();
+    let out_time = |j: u64| grid_time(j, dt_out);
+    let integrate = |y: &SVector<f64, 6>, t0: f64, t1: f64, tau: &Vector3<f64>| {
+        let n = ((t1 - t0) / max_substep - 1e-9).ceil().max(1.0) as usize;
+        let mut f = |_t: f64, s: &SVector<f64, 6>| plant.derivative(s, tau);
+        rk4_interval(&mut f, t0, y, t1, n)
+    };
+    'ticks: for k in 0..=n_ticks {
+        let t_k = grid_time(k, ts);
+        let theta = y.fixed_rows::<3>(0).into_owned();
+        let dtheta = y.fixed_rows::<3>(3).into_owned();
+        let phi_k = *controller.parameters();
+        if k < n_ticks || k == 0 {
+            let (mt, mdt) = sensor.measure(&theta, &dtheta);
+            match controller.step_at(&mt, &mdt, t_k, &built.trajectory) {
+                Ok(out) => tau = out.torque,
+                Err(e) => {
+                    outcome = Outcome::Failed {
+                        t: t_k,
+                        reason: SimFailure::Controller(e).to_string(),
+                    };
+                    break;
+                }
+            }
+            steps += 1;
+        }
+        // Outputs in [t_k, t_{k+1}) (and the final one at t_end).
+        let t_next = if k < n_ticks { grid_time(k + 1, ts) } else { t_end };
+        let mut t = t_k;
+        let mut state = y;
+        while out_time(next_out) < t_next - 1e-12 || (k == n_ticks && out_time(next_out) <= t_end + 1e-12) {
+            let t_o = out_time(next_out).max(t);
+            if t_o > t {
+                match integrate(&state, t, t_o, &tau) {
+                    Ok(s) => state = s,
+                    Err(_) => {
+                        outcome = Outcome::Failed {
+                            t,
+                            reason: SimFailure::Plant.to_string(),
+                        };
+                        break 'ticks;
+                    }
+                }
+                t = t_o;
+            }
+            let phi = if t == t_k { phi_k } else { *controller.parameters() };
+            let th = state.fixed_rows::<3>(0).into_owned();
+            let dth = state.fixed_rows::<3>(3).into_owned();
+            let e = recorder.log(t, &th, &dth, &tau, &phi);
+            next_out += 1;
+            if let Some(limit) = options.abort_error {
+                if e > limit || !e.is_finite() {
+                    outcome = Outcome::Failed {
+                        t,
+                        reason: format!("‖e‖ = {e:.3} m exceeded {limit} m"),
+                    };
+                    break 'ticks;
+                }
+            }
+            if k == n_ticks && out_time(next_out) > t_end + 1e-12 {
+                break;
+            }
+        }
+        if k == n_ticks {
+            break;
+        }
+        if t_next > t {
+            match integrate(&state, t, t_next, &tau) {
+                Ok(s) => state = s,
+                Err(_) => {
+                    outcome = Outcome::Failed {
+                        t,
+                        reason: SimFailure::Plant.to_string(),
+                    };
+                    break;
+                }
+            }
+        }
+        y = state;
+        if !y.iter().all(|v| v.is_finite()) {
+            outcome = Outcome::Failed {
+                t: t_next,
+                reason: "non-finite plant state".into(),
+            };
+            break;
+        }
+    }
+    RunResult {
+        samples: recorder.samples,
+        outcome,
+        control_evaluations: steps,
+        ode_stats: OdeStats::default(),
+        wall_seconds: 0.0,
+    }
+}
