@@ -11,3 +11,4 @@ pub mod plots;
 pub mod runner;
 pub mod scenario;
 pub mod sim;
+pub mod stability;
