@@ -105,7 +105,7 @@ impl spi::Error for SimSpiError {
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct Injection {
-    /// Flip one bit of this many answer frames (bad parity).
+    /// Flip one bit of this many angle answers (bad parity).
     pub bad_parity: u32,
     /// Raise the error flag on this many angle answers.
     pub error_flag: u32,
@@ -146,11 +146,7 @@ impl SimEncoder {
 
     fn clock(&mut self, command: u16) -> u16 {
         self.frames = self.frames.wrapping_add(1);
-        let mut out = self.next_answer;
-        if self.inject.bad_parity > 0 {
-            self.inject.bad_parity -= 1;
-            out ^= 1;
-        }
+        let out = self.next_answer;
         let address = command & 0x3FFF;
         let parity_ok = command.count_ones() % 2 == 0;
         self.next_answer = if !parity_ok {
@@ -162,7 +158,12 @@ impl SimEncoder {
                 self.inject.error_flag -= 1;
                 self.error_register |= 1 << 1; // INVCOMM as a stand-in
             }
-            answer_frame(self.counts(), flag)
+            let mut answer = answer_frame(self.counts(), flag);
+            if self.inject.bad_parity > 0 {
+                self.inject.bad_parity -= 1;
+                answer ^= 1;
+            }
+            answer
         } else if address == ERRFL {
             let e = self.error_register;
             self.error_register = 0;

@@ -105,3 +105,53 @@ fn tracks_the_circle_through_quantised_encoders_with_the_subtask_on() {
     // Homing took out the shaft offsets: the firmware's angle is the plant's to ~1 count.
     assert!(r.max_estimate_error_10_20 < 1e-3);
 }
+
+#[test]
+fn keeps_tracking_through_dropped_frames() {
+    let (mut servo, mut rig) = setup(10_000.0);
+    // Every 1000th tick one joint's next frame goes bad, cycling through the three kinds.
+    let r = run(&mut servo, &mut rig, 20.0, |k, s| {
+        if k % 1000 == 500 {
+            let e = s.encoders_mut();
+            let enc = match (k / 1000) % 3 {
+                0 => &mut e.0,
+                1 => &mut e.1,
+                _ => &mut e.2,
+            };
+            let inject = &mut enc.spi_mut().inject;
+            match (k / 3000) % 3 {
+                0 => inject.bad_parity = 1,
+                1 => inject.error_flag = 1,
+                _ => inject.spi_errors = 1,
+            }
+        }
+    });
+    eprintln!(
+        "HIL 10 kHz, {} frames dropped: max|e| 10-20 s = {:.3} mm, faults = {}",
+        r.dropped,
+        r.max_error_10_20 * 1e3,
+        r.faults
+    );
+    assert_eq!(r.dropped, 200);
+    assert_eq!((r.faults, r.state), (0, State::Armed));
+    assert!(r.max_error_10_20 < 2e-3, "max|e| = {} m", r.max_error_10_20);
+}
+
+#[test]
+fn a_lost_encoder_stops_the_arm_safely() {
+    let (mut servo, mut rig) = setup(10_000.0);
+    let r = run(&mut servo, &mut rig, 1.0, |k, s| {
+        if k == 5000 {
+            s.encoders_mut().0.spi_mut().inject.spi_errors = u32::MAX;
+        }
+    });
+    assert_eq!(r.faults, 1);
+    assert!(matches!(
+        r.state,
+        State::Faulted(firmware_example::Fault::EncoderLost { joint: 0, .. })
+    ));
+    assert_eq!(r.dropped, u32::from(servo.config().max_consecutive_bad_frames));
+    // Drivers disabled: the plant gets no torque and falls under gravity.
+    let m = servo.motors_mut();
+    assert!(!m.0.pins_mut().1.high && m.0.pwm_mut().duty == 0);
+}

@@ -75,7 +75,11 @@ pub fn closed_loop() -> Result<Outcome, String> {
         ])
         .args(["--target", TARGET, "--release"])
         .env("DEFMT_LOG", "info"))?;
-    let elf = root().join("target").join(TARGET).join("release").join(BIN);
+    let target_dir = std::env::var_os("CARGO_TARGET_DIR")
+        .map(std::path::PathBuf::from)
+        .map(|d| if d.is_absolute() { d } else { root().join(d) })
+        .unwrap_or_else(|| root().join("target"));
+    let elf = target_dir.join(TARGET).join("release").join(BIN);
 
     let mut qemu = Command::new("qemu-system-arm");
     qemu.args([
