@@ -510,3 +510,102 @@ fn run_sampled(
         wall_seconds: 0.0,
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::load;
+
+    fn short(name: &str, duration: f64) -> Scenario {
+        let mut s = load(name).unwrap_or_else(|e| panic!("{e}"));
+        s.duration = duration;
+        s
+    }
+
+    fn final_state(s: &Scenario) -> Sample {
+        let r = run(s, RunOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(r.outcome, Outcome::Completed);
+        *r.samples.last().unwrap_or_else(|| panic!("no samples"))
+    }
+
+    fn distance(a: &Sample, b: &Sample) -> f64 {
+        let d: f64 = (0..3)
+            .map(|i| (a.theta[i] - b.theta[i]).powi(2) + (a.dtheta[i] - b.dtheta[i]).powi(2))
+            .sum();
+        d.sqrt()
+    }
+
+    #[test]
+    fn continuous_time_result_converges_as_the_tolerance_tightens() {
+        let mut s = short("paper-set2", 3.0);
+        let mut at = |tol: f64| {
+            s.simulation = SimulationSpec::Continuous {
+                rtol: tol,
+                atol: tol * 0.1,
+            };
+            final_state(&s)
+        };
+        let reference = at(1e-12);
+        let (coarse, fine) = (at(1e-6), at(1e-9));
+        let (d_coarse, d_fine) = (distance(&coarse, &reference), distance(&fine, &reference));
+        assert!(d_fine < 1e-6, "tol 1e-9 is {d_fine} from tol 1e-12");
+        assert!(d_fine < d_coarse / 10.0, "{d_coarse} → {d_fine}");
+    }
+
+    #[test]
+    fn sampled_data_approaches_continuous_time_as_the_rate_grows() {
+        let s = short("paper-set2", 3.0);
+        let reference = final_state(&s);
+        let mut sampled = |rate: f64| {
+            let mut x = s.clone();
+            x.simulation = SimulationSpec::Sampled {
+                rate_hz: rate,
+                max_substep: 1e-4,
+            };
+            distance(&final_state(&x), &reference)
+        };
+        let (d5, d20) = (sampled(5_000.0), sampled(20_000.0));
+        // Zero-order hold and Euler adaptation are first-order in T_s.
+        assert!(d20 < d5 / 2.5, "{d5} → {d20}");
+        assert!(d20 < 1e-2, "{d20}");
+    }
+
+    #[test]
+    fn horizontal_runs_adapt_exactly_the_nine_parameters_of_the_paper() {
+        let r = run(&short("paper-set2-horizontal", 2.0), RunOptions::default())
+            .unwrap_or_else(|e| panic!("{e}"));
+        let last = r.samples.last().unwrap_or_else(|| panic!("no samples"));
+        assert!(last.phihat[..9].iter().all(|v| *v != 0.0), "{:?}", last.phihat);
+        assert!(last.phihat[9..].iter().all(|v| *v == 0.0), "{:?}", last.phihat);
+    }
+
+    #[test]
+    fn sampled_log_hits_the_output_grid_at_any_rate() {
+        let mut s = short("paper-set2", 0.02);
+        s.simulation = SimulationSpec::Sampled {
+            rate_hz: 1234.0,
+            max_substep: 1e-4,
+        };
+        let r = run(&s, RunOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(r.samples.len(), 21);
+        for (j, x) in r.samples.iter().enumerate() {
+            assert!((x.t - j as f64 * 1e-3).abs() < 1e-12, "{} vs {j} ms", x.t);
+        }
+        assert_eq!(r.control_evaluations, (0.02f64 * 1234.0).round() as u64);
+    }
+
+    #[test]
+    fn noise_and_quantisation_are_reproducible_and_change_the_run() {
+        let mut s = short("paper-set2-sampled-10k", 0.5);
+        let clean = final_state(&s);
+        s.noise = Some(NoiseSpec {
+            theta_std: 0.0,
+            dtheta_std: 1e-3,
+            encoder_bits: Some(14),
+            seed: 7,
+        });
+        let (a, b) = (final_state(&s), final_state(&s));
+        assert_eq!(a, b, "same seed, same run");
+        assert!(distance(&a, &clean) > 0.0);
+    }
+}
