@@ -556,7 +556,7 @@ mod tests {
     fn sampled_data_approaches_continuous_time_as_the_rate_grows() {
         let s = short("paper-set2", 3.0);
         let reference = final_state(&s);
-        let mut sampled = |rate: f64| {
+        let sampled = |rate: f64| {
             let mut x = s.clone();
             x.simulation = SimulationSpec::Sampled {
                 rate_hz: rate,

@@ -118,3 +118,28 @@ pub fn ensure_defmt_print() -> Result<(), String> {
     }
     run(cargo().args(["install", "defmt-print", "--locked"]))
 }
+
+/// The directory holding `llvm-objdump`/`llvm-size`/`llvm-nm` of the active toolchain
+/// (`rustup component add llvm-tools` unless they are there).
+pub fn ensure_llvm_tools() -> Result<PathBuf, String> {
+    let sysroot = output(Command::new("rustc").args(["--print", "sysroot"]))?;
+    let host = output(Command::new("rustc").arg("-vV"))?
+        .lines()
+        .find_map(|l| l.strip_prefix("host: ").map(str::to_string))
+        .ok_or("`rustc -vV` printed no host triple")?;
+    let dir = Path::new(sysroot.trim())
+        .join("lib/rustlib")
+        .join(host)
+        .join("bin");
+    if !dir.join("llvm-objdump").exists() {
+        run(Command::new("rustup").args(["component", "add", "llvm-tools"]))?;
+    }
+    if dir.join("llvm-objdump").exists() {
+        Ok(dir)
+    } else {
+        Err(format!(
+            "llvm-objdump not found in {} after installing llvm-tools",
+            dir.display()
+        ))
+    }
+}

@@ -1,0 +1,316 @@
+//! Target-only part of the bench firmware.
+//!
+//! Output protocol (one record per line, parsed by `xtask/src/bench.rs`):
+//! `bench <version> counter=<systick|dwt>`, then
+//! `cal <name> <t0> <t1> <stack_bytes> <expected_instructions> <expected_stack_bytes>`,
+//! `case <function> <state> <t0> <t1> <t0'> <t1'> <stack_bytes>` (two timed runs),
+//! `tau <function> <state> <f32 bits ×3> <f64 bits ×3>`, `ram <what> <bytes>`, `end`.
+//! Counter values are raw: SysTick counts down, DWT CYCCNT counts up.
+
+mod harness;
+
+use controller_core::control::law::{evaluate, Evaluation};
+use controller_core::linalg::pseudo_inverse::PseudoInverse;
+use controller_core::model::kinematics::Kinematics;
+use controller_core::model::regressor::Regressor;
+use controller_core::model::trig::JointTrig;
+use controller_core::{
+    AnySubTask, Controller, ControllerConfig, DesiredSample, ParameterVector, StepError, StepOutput,
+};
+use core::ffi::c_void;
+use core::hint::black_box;
+use cortex_m_bench::{adaptive_estimate, subtask, StepKind, STATES};
+use cortex_m_rt::entry;
+use cortex_m_semihosting::{debug, hprintln};
+use harness::{Bench, Counter};
+use nalgebra::{Matrix3, Vector3};
+
+type Ctrl = Controller<f32, AnySubTask<f32>>;
+
+/// Everything a measured function reads and writes; the functions get a pointer to it so
+/// that neither their inputs nor their outputs are visible to the optimiser.
+struct Ctx {
+    config: ControllerConfig<f32>,
+    subtask: AnySubTask<f32>,
+    theta: Vector3<f32>,
+    theta_dot: Vector3<f32>,
+    desired: DesiredSample<f32>,
+    trig: JointTrig<f32>,
+    kin: Kinematics<f32>,
+    pinv: PseudoInverse<f32>,
+    subtask_jacobian: Vector3<f32>,
+    projected: Vector3<f32>,
+    projector: Matrix3<f32>,
+    eval: Evaluation<f32>,
+    phi: ParameterVector<f32>,
+    model_torque: Vector3<f32>,
+    regressor_t_r: ParameterVector<f32>,
+    evaluation_out: Option<Evaluation<f32>>,
+    pristine: [Ctrl; 4],
+    controllers: [Ctrl; 4],
+    step_out: [Result<StepOutput<f32>, StepError>; 4],
+}
+
+/// # Safety
+/// `ctx` must point to the one live [`Ctx`].
+unsafe fn ctx<'a>(ctx: *mut c_void) -> &'a mut Ctx {
+    // SAFETY: the harness passes the address of the `Ctx` owned by `run`, and nothing else
+    // touches it during the call.
+    unsafe { &mut *ctx.cast::<Ctx>() }
+}
+
+macro_rules! bench_fn {
+    ($(#[$m:meta])* $name:ident, |$c:ident| $body:block) => {
+        $(#[$m])*
+        #[no_mangle]
+        #[inline(never)]
+        unsafe extern "C" fn $name(raw: *mut c_void) {
+            // SAFETY: called by the harness with the `Ctx` pointer.
+            let $c = unsafe { ctx(raw) };
+            $body
+        }
+    };
+}
+
+bench_fn!(
+    /// sin/cos of the three joint angles and the angle sums.
+    bench_joint_trig, |c| {
+        c.trig = black_box(JointTrig::new(black_box(&c.theta)));
+    }
+);
+
+bench_fn!(
+    /// x, J and J̇.
+    bench_kinematics, |c| {
+        c.kin = black_box(Kinematics::new(&c.config.geometry, black_box(&c.trig), black_box(&c.theta_dot)));
+    }
+);
+
+bench_fn!(
+    /// J⁺ (with what d(J⁺)/dt needs) and P J_sᵀ applied as a vector product.
+    bench_pseudo_inverse, |c| {
+        let p = PseudoInverse::new(black_box(&c.kin), &c.config.singularity);
+        c.projected = black_box(p.project(&c.kin, black_box(&c.subtask_jacobian)));
+        c.pinv = black_box(p);
+    }
+);
+
+bench_fn!(
+    /// J⁺ and the projector P = I − J⁺J formed as a 3×3 matrix.
+    bench_pseudo_inverse_projector_matrix, |c| {
+        let p = PseudoInverse::new(black_box(&c.kin), &c.config.singularity);
+        c.projector = black_box(p.projector(&c.kin));
+        c.pinv = black_box(p);
+    }
+);
+
+bench_fn!(
+    /// Y (compact), Yφ and Yᵀr.
+    bench_regressor, |c| {
+        let y = Regressor::new(
+            &c.config.geometry,
+            black_box(&c.trig),
+            black_box(&c.theta_dot),
+            black_box(&c.eval.reference_velocity),
+            black_box(&c.eval.reference_acceleration),
+            c.config.coriolis,
+        );
+        c.model_torque = black_box(y.times(black_box(&c.phi)));
+        c.regressor_t_r = black_box(y.transpose_times(black_box(&c.eval.filtered_error)));
+    }
+);
+
+bench_fn!(
+    /// The pure law (adaptive configuration with sub-task), without input checks or update.
+    bench_control_law, |c| {
+        c.evaluation_out = black_box(Some(evaluate(
+            &c.config,
+            &c.subtask,
+            black_box(&c.phi),
+            black_box(&c.theta),
+            black_box(&c.theta_dot),
+            black_box(&c.desired),
+        )));
+    }
+);
+
+macro_rules! bench_step {
+    ($name:ident, $index:expr) => {
+        bench_fn!(
+            /// One `Controller::step` (validation, law, clip, φ̂ update).
+            $name, |c| {
+                let [theta, theta_dot] = [black_box(&c.theta), black_box(&c.theta_dot)];
+                let desired = black_box(&c.desired);
+                if let (Some(ctrl), Some(out)) = (c.controllers.get_mut($index), c.step_out.get_mut($index)) {
+                    *out = black_box(ctrl.step(theta, theta_dot, desired));
+                }
+            }
+        );
+    };
+}
+
+bench_step!(bench_emk_step, 0);
+bench_step!(bench_emk_step_no_subtask, 1);
+bench_step!(bench_adaptive_step, 2);
+bench_step!(bench_adaptive_step_no_subtask, 3);
+
+/// Measured functions: report key and entry point.
+const BENCHES: [(&str, Bench); 10] = [
+    ("joint_trig", bench_joint_trig),
+    ("kinematics", bench_kinematics),
+    ("pseudo_inverse", bench_pseudo_inverse),
+    (
+        "pseudo_inverse_projector_matrix",
+        bench_pseudo_inverse_projector_matrix,
+    ),
+    ("regressor", bench_regressor),
+    ("control_law", bench_control_law),
+    ("emk_step", bench_emk_step),
+    ("emk_step_no_subtask", bench_emk_step_no_subtask),
+    ("adaptive_step", bench_adaptive_step),
+    ("adaptive_step_no_subtask", bench_adaptive_step_no_subtask),
+];
+
+/// Puts every input of state `i` into `c` and resets the controllers (φ̂ included).
+fn prepare(c: &mut Ctx, i: usize) {
+    let Some(s) = STATES.get(i) else { return };
+    c.theta = s.theta();
+    c.theta_dot = s.theta_dot();
+    c.desired = s.desired();
+    c.trig = JointTrig::new(&c.theta);
+    c.kin = Kinematics::new(&c.config.geometry, &c.trig, &c.theta_dot);
+    c.pinv = PseudoInverse::new(&c.kin, &c.config.singularity);
+    c.eval = evaluate(&c.config, &c.subtask, &c.phi, &c.theta, &c.theta_dot, &c.desired);
+    c.controllers = c.pristine.clone();
+}
+
+fn new_ctx() -> Option<Ctx> {
+    let config = StepKind::Adaptive.config::<f32>();
+    let sub = subtask::<f32>();
+    let phi = adaptive_estimate::<f32>();
+    let s = STATES.first()?;
+    let (theta, theta_dot, desired) = (s.theta(), s.theta_dot(), s.desired());
+    let trig = JointTrig::new(&theta);
+    let kin = Kinematics::new(&config.geometry, &trig, &theta_dot);
+    let pinv = PseudoInverse::new(&kin, &config.singularity);
+    let eval = evaluate(&config, &sub, &phi, &theta, &theta_dot, &desired);
+    let pristine = [
+        StepKind::Exact.controller().ok()?,
+        StepKind::ExactNoSubtask.controller().ok()?,
+        StepKind::Adaptive.controller().ok()?,
+        StepKind::AdaptiveNoSubtask.controller().ok()?,
+    ];
+    Some(Ctx {
+        config,
+        subtask: sub,
+        theta,
+        theta_dot,
+        desired,
+        trig,
+        kin,
+        pinv,
+        subtask_jacobian: Vector3::y(),
+        projected: Vector3::zeros(),
+        projector: Matrix3::zeros(),
+        eval,
+        phi,
+        model_torque: Vector3::zeros(),
+        regressor_t_r: ParameterVector::zeros(),
+        evaluation_out: None,
+        controllers: pristine.clone(),
+        pristine,
+        step_out: [Err(StepError::Numerical); 4],
+    })
+}
+
+fn run() -> Result<(), &'static str> {
+    let counter = Counter::start();
+    hprintln!("bench 1 counter={}", counter.name());
+    for cal in harness::CALIBRATION {
+        let [t0, t1] = counter.timed(cal.function, core::ptr::null_mut());
+        let stack = harness::stack_high_water(cal.function, core::ptr::null_mut());
+        hprintln!(
+            "cal {} {} {} {} {} {}",
+            cal.name,
+            t0,
+            t1,
+            stack,
+            cal.instructions,
+            cal.stack_bytes
+        );
+    }
+    let mut c = new_ctx().ok_or("controller configuration rejected")?;
+    let raw = (&raw mut c).cast::<c_void>();
+    for (i, _) in STATES.iter().enumerate() {
+        for (key, f) in BENCHES {
+            prepare(&mut c, i);
+            let [a0, a1] = counter.timed(f, raw);
+            prepare(&mut c, i);
+            let [b0, b1] = counter.timed(f, raw);
+            prepare(&mut c, i);
+            let stack = harness::stack_high_water(f, raw);
+            hprintln!("case {} {} {} {} {} {} {}", key, i, a0, a1, b0, b1, stack);
+        }
+        // The f32 torques of the last run against the f64 controller at the same state.
+        prepare(&mut c, i);
+        for (k, kind) in StepKind::ALL.into_iter().enumerate() {
+            let s = STATES.get(i).ok_or("state")?;
+            let tau32 = match c
+                .controllers
+                .get_mut(k)
+                .map(|ctrl| ctrl.step(&s.theta(), &s.theta_dot(), &s.desired()))
+            {
+                Some(Ok(o)) => o.torque,
+                _ => return Err("f32 step refused a benchmark state"),
+            };
+            let tau64 = kind
+                .controller::<f64>()
+                .map_err(|_| "f64 configuration rejected")?
+                .step(&s.theta(), &s.theta_dot(), &s.desired())
+                .map_err(|_| "f64 step refused a benchmark state")?
+                .torque;
+            hprintln!(
+                "tau {} {} {:08x} {:08x} {:08x} {:016x} {:016x} {:016x}",
+                kind.key(),
+                i,
+                tau32.x.to_bits(),
+                tau32.y.to_bits(),
+                tau32.z.to_bits(),
+                tau64.x.to_bits(),
+                tau64.y.to_bits(),
+                tau64.z.to_bits()
+            );
+        }
+    }
+    for out in &c.step_out {
+        if out.is_err() {
+            return Err("a measured step was refused");
+        }
+    }
+    hprintln!("ram controller {}", core::mem::size_of::<Ctrl>());
+    hprintln!("end");
+    Ok(())
+}
+
+#[entry]
+fn main() -> ! {
+    match run() {
+        Ok(()) => debug::exit(debug::EXIT_SUCCESS),
+        Err(e) => {
+            hprintln!("error {}", e);
+            debug::exit(debug::EXIT_FAILURE);
+        }
+    }
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+#[panic_handler]
+fn panic(info: &core::panic::PanicInfo) -> ! {
+    hprintln!("error panic {}", info);
+    debug::exit(debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}

@@ -1,0 +1,202 @@
+//! What the Cortex-M benchmark measures, shared by the firmware (`src/main.rs`), the host
+//! tests and the host criterion benchmarks: the joint states, the four controller
+//! configurations and the accuracy measure. Portable (`no_std`, generic over f32/f64).
+#![no_std]
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
+use controller_core::{
+    AnySubTask, Circle, ConfigError, Controller, ControllerConfig, DesiredSample, DynamicParameters, Joint,
+    JointTarget, ModelKnowledge, NullSpaceLaw, ParameterVector, Real, Trajectory,
+};
+use nalgebra::Vector3;
+
+/// One joint state of the benchmark: θ, θ̇ and the time on the paper's circle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BenchState {
+    /// θ in rad.
+    pub theta: [f64; 3],
+    /// θ̇ in rad/s (nonzero, so that J̇, C and ṙ_a do real work).
+    pub theta_dot: [f64; 3],
+    /// t in s: x_d, ẋ_d, ẍ_d are the paper's circle at t.
+    pub time: f64,
+}
+
+/// The states every function is measured at; the report takes the maximum over them.
+/// The first three are the ones the issue asks for; the fourth lies inside the damping
+/// zone near the stretched-out singularity (det JJᵀ < ε), so the damped branch of the
+/// pseudo-inverse is part of the maximum too.
+pub const STATES: [BenchState; 4] = [
+    BenchState {
+        theta: [0.1, 0.5, 1.5],
+        theta_dot: [0.3, -0.2, 0.5],
+        time: 0.7,
+    },
+    BenchState {
+        theta: [-0.2, 1.0, 1.2],
+        theta_dot: [-0.4, 0.6, -0.3],
+        time: 2.0,
+    },
+    BenchState {
+        theta: [-0.13, 1.0, 0.81],
+        theta_dot: [0.25, 0.1, -0.6],
+        time: 5.0,
+    },
+    BenchState {
+        theta: [0.3, 0.05, 0.04],
+        theta_dot: [0.2, -0.1, 0.15],
+        time: 3.0,
+    },
+];
+
+/// Number of [`STATES`] named by the issue (the accuracy goal applies to these).
+pub const REQUIRED_STATES: usize = 3;
+
+impl BenchState {
+    /// θ in the scalar type of the controller.
+    pub fn theta<T: Real>(&self) -> Vector3<T> {
+        Vector3::from(self.theta.map(T::lit))
+    }
+
+    /// θ̇ in the scalar type of the controller.
+    pub fn theta_dot<T: Real>(&self) -> Vector3<T> {
+        Vector3::from(self.theta_dot.map(T::lit))
+    }
+
+    /// x_d, ẋ_d, ẍ_d on the paper's circle at [`Self::time`].
+    pub fn desired<T: Real>(&self) -> DesiredSample<T> {
+        Circle::paper().sample(T::lit(self.time))
+    }
+}
+
+/// The controller configurations that are measured.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepKind {
+    /// Exact-model law (17), sub-task θ₂ → 1 rad with the asymptotic law (23).
+    Exact,
+    /// Exact-model law, no sub-task (h = 0).
+    ExactNoSubtask,
+    /// Adaptive law (34)–(35), sub-task θ₂ → 1 rad with (23).
+    Adaptive,
+    /// Adaptive law, no sub-task.
+    AdaptiveNoSubtask,
+}
+
+impl StepKind {
+    /// All four, in report order.
+    pub const ALL: [StepKind; 4] = [
+        StepKind::Exact,
+        StepKind::ExactNoSubtask,
+        StepKind::Adaptive,
+        StepKind::AdaptiveNoSubtask,
+    ];
+
+    /// The function key in the report.
+    pub fn key(self) -> &'static str {
+        match self {
+            StepKind::Exact => "emk_step",
+            StepKind::ExactNoSubtask => "emk_step_no_subtask",
+            StepKind::Adaptive => "adaptive_step",
+            StepKind::AdaptiveNoSubtask => "adaptive_step_no_subtask",
+        }
+    }
+
+    /// The configuration: the paper's (Section V) at T_s = 100 µs.
+    pub fn config<T: Real>(self) -> ControllerConfig<T> {
+        let mut c = ControllerConfig::paper_adaptive(T::lit(1e-4));
+        if matches!(self, StepKind::Exact | StepKind::ExactNoSubtask) {
+            c.model = ModelKnowledge::Exact(DynamicParameters::paper());
+        }
+        if matches!(self, StepKind::ExactNoSubtask | StepKind::AdaptiveNoSubtask) {
+            c.null_space = NullSpaceLaw::None;
+        }
+        c
+    }
+
+    /// The controller, with φ̂ = [`adaptive_estimate`] for the adaptive laws (a mid-run
+    /// estimate, so that Yφ̂ is not trivially zero).
+    pub fn controller<T: Real>(self) -> Result<Controller<T, AnySubTask<T>>, ConfigError> {
+        let mut c = Controller::new(self.config(), subtask())?;
+        if matches!(self, StepKind::Adaptive | StepKind::AdaptiveNoSubtask) {
+            c.set_parameters(adaptive_estimate())?;
+        }
+        Ok(c)
+    }
+}
+
+/// The paper's sub-task (49): y_s = θ₂ − 1.
+pub fn subtask<T: Real>() -> AnySubTask<T> {
+    AnySubTask::JointTarget(JointTarget {
+        joint: Joint::Second,
+        target: T::one(),
+    })
+}
+
+/// φ̂ used by the adaptive benchmarks: 0.8 × the paper's φ.
+pub fn adaptive_estimate<T: Real>() -> ParameterVector<T> {
+    DynamicParameters::<T>::paper().to_vector() * T::lit(0.8)
+}
+
+/// ‖τ − τ_ref‖∞ / ‖τ_ref‖∞ (norm-wise relative error; component-wise would divide by
+/// torques that happen to be near zero).
+pub fn relative_error(tau: [f64; 3], reference: [f64; 3]) -> f64 {
+    let mut num = 0.0f64;
+    let mut den = 0.0f64;
+    for (a, b) in tau.iter().zip(reference.iter()) {
+        let d = a - b;
+        num = if d.abs() > num { d.abs() } else { num };
+        den = if b.abs() > den { b.abs() } else { den };
+    }
+    if den > 0.0 {
+        num / den
+    } else {
+        num
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The accuracy goal of issue 5: τ of the f32 step within 1e-4 (relative) of the f64
+    /// step at the states of the issue (the firmware measures the same on the target).
+    #[test]
+    fn f32_step_matches_f64_reference() {
+        for kind in StepKind::ALL {
+            for (i, s) in STATES.iter().enumerate().take(REQUIRED_STATES) {
+                let mut c32 = kind.controller::<f32>().unwrap();
+                let mut c64 = kind.controller::<f64>().unwrap();
+                let t32 = c32.step(&s.theta(), &s.theta_dot(), &s.desired()).unwrap().torque;
+                let t64 = c64.step(&s.theta(), &s.theta_dot(), &s.desired()).unwrap().torque;
+                let err = relative_error(t32.map(f64::from).into(), t64.into());
+                assert!(err < 1e-4, "{} state {i}: relative error {err:e}", kind.key());
+                assert!(t64.norm() > 1.0, "τ should not be trivially small");
+            }
+        }
+    }
+
+    #[test]
+    fn every_state_is_accepted_and_the_last_is_damped() {
+        for kind in StepKind::ALL {
+            for s in &STATES {
+                kind.controller::<f32>()
+                    .unwrap()
+                    .step(&s.theta(), &s.theta_dot(), &s.desired())
+                    .unwrap();
+            }
+        }
+        let s = &STATES[3];
+        let out = StepKind::Exact
+            .controller::<f32>()
+            .unwrap()
+            .step(&s.theta(), &s.theta_dot(), &s.desired())
+            .unwrap();
+        assert!(out.flags.singular);
+    }
+
+    #[test]
+    fn relative_error_is_normwise() {
+        assert_eq!(relative_error([1.0, 2.0, 0.0], [1.0, 2.0, 0.0]), 0.0);
+        assert!((relative_error([1.0, 2.1, 0.0], [1.0, 2.0, 0.0]) - 0.05).abs() < 1e-12);
+    }
+}
