@@ -29,7 +29,7 @@ const MACHINES: [(&str, &str, &str); 2] = [
 ];
 
 /// Function key, firmware symbol, what it measures. Every key must be in the JSON.
-const FUNCTIONS: [(&str, &str, &str); 10] = [
+const FUNCTIONS: [(&str, &str, &str); 11] = [
     (
         "joint_trig",
         "bench_joint_trig",
@@ -80,14 +80,13 @@ const FUNCTIONS: [(&str, &str, &str); 10] = [
         "bench_adaptive_step_no_subtask",
         "adaptive `Controller::step`, `NullSpaceLaw::None`",
     ),
+    (
+        "servo_loop_iteration",
+        "bench_servo_loop_iteration",
+        "firmware-example's whole servo-loop iteration (`ServoLoop::tick_timed`: 3 AS5047P reads, \
+         observers, trajectory, step, 3 motor outputs) over in-memory SPI/PWM/pins, 10 kHz",
+    ),
 ];
-
-/// The firmware's whole servo-loop iteration (reported as missing until it can be built).
-const SERVO_LOOP: (&str, &str, &str) = (
-    "servo_loop_iteration",
-    "bench_servo_loop_iteration",
-    "firmware-example `ServoLoop::tick` with in-memory encoders and PWM",
-);
 
 /// The step functions that must not reach f64 soft-float code.
 const STEP_KEYS: [&str; 4] = [
@@ -306,7 +305,7 @@ fn sizes(tools: &Path, elf: &Path) -> Result<Sizes, String> {
     let g = elf::call_graph(&dump, &nm);
     let mut reachable = BTreeMap::new();
     let mut soft_float = BTreeMap::new();
-    for (key, symbol, _) in FUNCTIONS.iter().chain([&SERVO_LOOP]) {
+    for (key, symbol, _) in FUNCTIONS.iter() {
         if !g.functions.contains_key(*symbol) {
             continue;
         }
@@ -585,7 +584,7 @@ fn markdown(m: &Measurement, host: Option<&str>) -> Result<String, String> {
         let _ = write!(w, " ---: | ---: |");
     }
     let _ = writeln!(w, " --- |");
-    for (key, _, what) in FUNCTIONS.iter().chain([&SERVO_LOOP]) {
+    for (key, _, what) in FUNCTIONS.iter() {
         let _ = write!(w, "| `{key}` | {what} |");
         let mut present = false;
         for (_, _, _, r) in &m.runs {
@@ -698,7 +697,7 @@ fn markdown(m: &Measurement, host: Option<&str>) -> Result<String, String> {
         w,
         "| function | Flash (code) | not-inlined callees |\n| --- | ---: | --- |"
     );
-    for (key, _, _) in FUNCTIONS.iter().chain([&SERVO_LOOP]) {
+    for (key, _, _) in FUNCTIONS.iter() {
         if let Some((bytes, callees, _)) = m.sizes.reachable.get(*key) {
             let c = if callees.is_empty() {
                 "none".to_string()

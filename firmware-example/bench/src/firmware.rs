@@ -8,6 +8,7 @@
 //! Counter values are raw: SysTick counts down, DWT CYCCNT counts up.
 
 mod harness;
+mod servo;
 
 use controller_core::control::law::{evaluate, Evaluation};
 use controller_core::linalg::pseudo_inverse::PseudoInverse;
@@ -49,6 +50,8 @@ struct Ctx {
     pristine: [Ctrl; 4],
     controllers: [Ctrl; 4],
     step_out: [Result<StepOutput<f32>, StepError>; 4],
+    servo: Option<servo::Servo>,
+    servo_out: Option<servo::TickResult>,
 }
 
 /// # Safety
@@ -154,6 +157,15 @@ bench_step!(bench_emk_step_no_subtask, 1);
 bench_step!(bench_adaptive_step, 2);
 bench_step!(bench_adaptive_step_no_subtask, 3);
 
+bench_fn!(
+    /// One whole servo-loop iteration of firmware-example (`ServoLoop::tick_timed`).
+    bench_servo_loop_iteration, |c| {
+        if let Some(s) = c.servo.as_mut() {
+            c.servo_out = black_box(Some(s.tick_timed(servo::now)));
+        }
+    }
+);
+
 /// Measured functions: report key and entry point.
 const BENCHES: [(&str, Bench); 10] = [
     ("joint_trig", bench_joint_trig),
@@ -220,6 +232,8 @@ fn new_ctx() -> Option<Ctx> {
         controllers: pristine.clone(),
         pristine,
         step_out: [Err(StepError::Numerical); 4],
+        servo: None,
+        servo_out: None,
     })
 }
 
@@ -251,6 +265,33 @@ fn run() -> Result<(), &'static str> {
             let stack = harness::stack_high_water(f, raw);
             hprintln!("case {} {} {} {} {} {} {}", key, i, a0, a1, b0, b1, stack);
         }
+        // The servo loop: a fresh, warmed-up loop for each of the three runs.
+        let s = STATES.get(i).ok_or("state")?;
+        let servo_run = |c: &mut Ctx| -> Result<(), &'static str> {
+            c.servo = servo::prepared(s);
+            if c.servo.is_none() {
+                return Err("the servo loop refused to arm or tick at a benchmark state");
+            }
+            Ok(())
+        };
+        servo_run(&mut c)?;
+        let [a0, a1] = counter.timed(bench_servo_loop_iteration, raw);
+        servo_run(&mut c)?;
+        let [b0, b1] = counter.timed(bench_servo_loop_iteration, raw);
+        servo_run(&mut c)?;
+        let stack = harness::stack_high_water(bench_servo_loop_iteration, raw);
+        if !matches!(c.servo_out, Some(Ok(_))) {
+            return Err("the measured servo tick did not run the controller");
+        }
+        hprintln!(
+            "case servo_loop_iteration {} {} {} {} {} {}",
+            i,
+            a0,
+            a1,
+            b0,
+            b1,
+            stack
+        );
         // The f32 torques of the last run against the f64 controller at the same state.
         prepare(&mut c, i);
         for (k, kind) in StepKind::ALL.into_iter().enumerate() {
