@@ -12,3 +12,4 @@ pub mod runner;
 pub mod scenario;
 pub mod sim;
 pub mod stability;
+pub mod sweep;

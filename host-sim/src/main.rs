@@ -62,6 +62,55 @@ enum Command {
         #[arg(long, default_value = "out")]
         out: PathBuf,
     },
+    /// Monte-Carlo robustness sweep (parallel): parameter errors, initial states, noise and
+    /// encoder quantisation; writes sweep.csv, sweep_summary.json and histograms.
+    Sweep {
+        /// Scenario the runs are drawn around (run in sampled data at --rate).
+        #[arg(long, default_value = "paper-set2")]
+        scenario: String,
+        /// Number of runs.
+        #[arg(long, short = 'n', default_value_t = 100)]
+        runs: usize,
+        /// Seed of run 0.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Relative spread of every true lumped parameter (uniform ±).
+        #[arg(long, default_value_t = 0.2)]
+        parameter_spread: f64,
+        /// Spread of θ(0) around the scenario's, rad (uniform ±).
+        #[arg(long, default_value_t = 0.05)]
+        angle_spread: f64,
+        /// θ̇(0) spread, rad/s (uniform ±).
+        #[arg(long, default_value_t = 0.1)]
+        velocity_spread: f64,
+        /// Gaussian noise on θ, rad (standard deviation, before quantisation).
+        #[arg(long, default_value_t = 1e-4)]
+        theta_std: f64,
+        /// Gaussian noise on θ̇, rad/s (standard deviation).
+        #[arg(long, default_value_t = 1e-2)]
+        dtheta_std: f64,
+        /// Encoder bits per turn.
+        #[arg(long, default_value_t = 14)]
+        encoder_bits: u32,
+        /// Servo rate, Hz.
+        #[arg(long, default_value_t = 10_000.0)]
+        rate: f64,
+        /// Simulated time per run, s.
+        #[arg(long, default_value_t = 50.0)]
+        duration: f64,
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+    },
+    /// Time the paper scenario in sampled data (default 10 kHz, 50 s = 500,000 control steps).
+    Bench {
+        /// Servo rate, Hz.
+        #[arg(long, default_value_t = 10_000.0)]
+        rate: f64,
+        /// Repetitions (the best is reported).
+        #[arg(long, default_value_t = 5)]
+        repeat: usize,
+    },
     /// Print M, C(θ,θ̇)θ̇, G, x and J at one state as JSON.
     Model {
         /// Arm parameter file (TOML): l, g, [fd], and m, lc, I or beta, p, a.
@@ -117,6 +166,35 @@ fn dispatch(command: Command) -> Result<(), String> {
             tol,
             out,
         } => stability_cmd(&scenario, lo, hi, tol, &out),
+        Command::Sweep {
+            scenario,
+            runs,
+            seed,
+            parameter_spread,
+            angle_spread,
+            velocity_spread,
+            theta_std,
+            dtheta_std,
+            encoder_bits,
+            rate,
+            duration,
+            out,
+        } => {
+            let spec = host_sim::sweep::SweepSpec {
+                runs,
+                seed,
+                parameter_spread,
+                initial_angle_spread: angle_spread,
+                initial_velocity_spread: velocity_spread,
+                theta_std,
+                dtheta_std,
+                encoder_bits,
+                rate_hz: rate,
+                duration,
+            };
+            sweep_cmd(&scenario, &spec, &out)
+        }
+        Command::Bench { rate, repeat } => bench_cmd(rate, repeat),
         Command::List => {
             for (name, _) in scenario::BUILTIN {
                 let s = scenario::load(name).map_err(|e| e.to_string())?;
@@ -249,5 +327,190 @@ fn stability_cmd(name: &str, lo: f64, hi: f64, tol: f64, out: &std::path::Path) 
     )
     .map_err(|e| format!("{}: {e}", path.display()))?;
     println!("wrote {}", path.display());
+    Ok(())
+}
+
+fn sweep_cmd(name: &str, spec: &host_sim::sweep::SweepSpec, out: &std::path::Path) -> Result<(), String> {
+    use host_sim::sweep;
+    use std::io::Write;
+    let base = scenario::load(name).map_err(|e| e.to_string())?;
+    if spec.runs == 0 {
+        return Err("--runs must be at least 1".into());
+    }
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    println!(
+        "sweep of {} runs around {}: parameters ×(1 ± U{}), θ(0) ± U{} rad, θ̇(0) ± U{} rad/s, noise σθ = {} rad, \
+         σθ̇ = {} rad/s, {}-bit encoder, {} Hz, {} s each",
+        spec.runs,
+        base.name,
+        spec.parameter_spread,
+        spec.initial_angle_spread,
+        spec.initial_velocity_spread,
+        spec.theta_std,
+        spec.dtheta_std,
+        spec.encoder_bits,
+        spec.rate_hz,
+        spec.duration
+    );
+    let bar = indicatif::ProgressBar::new(spec.runs as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} runs  [{elapsed_precise} < {eta}]")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let start = std::time::Instant::now();
+    let runs = sweep::sweep(&base, spec, &|| bar.inc(1))?;
+    bar.finish();
+    let wall = start.elapsed().as_secs_f64();
+    let summary = sweep::summarize(spec, &runs);
+    println!("{} runs in {wall:.1} s ({} failed)", runs.len(), summary.failed);
+    println!(
+        "{:<28} {:>12} {:>12} {:>12}",
+        "quantity", "median", "95th pct", "max"
+    );
+    for (label, s) in [
+        ("|e(end)| [m]", &summary.e_final_m),
+        ("max|e| over [10 s, end] [m]", &summary.max_e_after_10s_m),
+        ("|y_s(end)| [rad]", &summary.ys_final),
+        ("max|y_s| over [10 s, end]", &summary.max_ys_after_10s),
+        ("peak |τ| [N·m]", &summary.peak_tau_nm),
+    ] {
+        println!(
+            "{label:<28} {:>12.3e} {:>12.3e} {:>12.3e}",
+            s.median, s.p95, s.max
+        );
+    }
+    let csv_path = out.join("sweep.csv");
+    let mut f = std::io::BufWriter::new(
+        std::fs::File::create(&csv_path).map_err(|e| format!("{}: {e}", csv_path.display()))?,
+    );
+    let mut header = vec!["run".to_string(), "completed".to_string()];
+    header.extend((1..=12).map(|i| format!("phi{i}")));
+    header.extend(
+        [
+            "theta1_0",
+            "theta2_0",
+            "theta3_0",
+            "dtheta1_0",
+            "dtheta2_0",
+            "dtheta3_0",
+        ]
+        .map(String::from),
+    );
+    header.extend(
+        [
+            "e_final",
+            "max_e_after_10s",
+            "ys_final",
+            "max_ys_after_10s",
+            "peak_tau",
+        ]
+        .map(String::from),
+    );
+    let io = |e: std::io::Error| format!("{}: {e}", csv_path.display());
+    writeln!(f, "{}", header.join(",")).map_err(io)?;
+    for r in &runs {
+        let m = &r.metrics;
+        let mut v: Vec<String> = vec![
+            r.index.to_string(),
+            u8::from(m.outcome == host_sim::sim::Outcome::Completed).to_string(),
+        ];
+        v.extend(
+            r.true_phi
+                .iter()
+                .chain(&r.theta0)
+                .chain(&r.dtheta0)
+                .map(|x| x.to_string()),
+        );
+        v.extend(
+            [
+                m.e_final_m,
+                m.max_e_after_10s_m,
+                m.ys_final,
+                m.max_ys_after_10s,
+                m.peak_tau_nm.iter().copied().fold(0.0, f64::max),
+            ]
+            .map(|x| x.to_string()),
+        );
+        writeln!(f, "{}", v.join(",")).map_err(io)?;
+    }
+    f.flush().map_err(io)?;
+    let json = out.join("sweep_summary.json");
+    std::fs::write(
+        &json,
+        serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())? + "\n",
+    )
+    .map_err(|e| format!("{}: {e}", json.display()))?;
+    let values = |f: &dyn Fn(&host_sim::output::Metrics) -> f64| -> Vec<f64> {
+        runs.iter().map(|r| f(&r.metrics)).collect()
+    };
+    host_sim::plots::save_histogram(
+        &out.join("sweep_e_final"),
+        &format!("final tracking error over {} runs", runs.len()),
+        "log10 |e(end)| [m]",
+        &values(&|m| m.e_final_m),
+        30,
+        true,
+    )?;
+    host_sim::plots::save_histogram(
+        &out.join("sweep_ys_final"),
+        &format!("final sub-task error over {} runs", runs.len()),
+        "log10 |y_s(end)| [rad]",
+        &values(&|m| m.ys_final),
+        30,
+        true,
+    )?;
+    println!(
+        "wrote {}, {} and sweep_e_final.png, sweep_ys_final.png in {}",
+        csv_path.display(),
+        json.display(),
+        out.display()
+    );
+    Ok(())
+}
+
+fn bench_cmd(rate: f64, repeat: usize) -> Result<(), String> {
+    let base = scenario::load("paper-set2").map_err(|e| e.to_string())?;
+    let s = stability::at_rate(&base, rate);
+    let steps = (s.duration * rate).round();
+    println!(
+        "paper-set2, sampled data at {rate} Hz, {} s: {steps} control steps (controller step + RK4 plant, no logging)",
+        s.duration
+    );
+    let mut best = f64::INFINITY;
+    for i in 0..repeat.max(1) {
+        let r = host_sim::sim::run(
+            &s,
+            host_sim::sim::RunOptions {
+                no_samples: true,
+                abort_error: None,
+            },
+        )?;
+        if r.outcome != host_sim::sim::Outcome::Completed {
+            return Err(format!("benchmark run did not complete: {:?}", r.outcome));
+        }
+        println!(
+            "  run {}: {:.3} s, {:.0} steps/s",
+            i + 1,
+            r.wall_seconds,
+            r.control_evaluations as f64 / r.wall_seconds
+        );
+        best = best.min(r.wall_seconds);
+    }
+    println!(
+        "best: {best:.3} s for {steps} steps = {:.0} steps/s ({:.2} µs per step)",
+        steps / best,
+        best / steps * 1e6
+    );
+    let c = host_sim::sim::run(
+        &base,
+        host_sim::sim::RunOptions {
+            no_samples: true,
+            abort_error: None,
+        },
+    )?;
+    println!(
+        "paper-set2 in continuous time (Dormand–Prince, rtol 1e-9): {:.3} s, {} right-hand-side evaluations",
+        c.wall_seconds, c.control_evaluations
+    );
     Ok(())
 }
