@@ -180,9 +180,37 @@ pub fn run(args: &[String]) -> Result<(), String> {
     Ok(())
 }
 
-/// Part of `cargo xtask test`: the closed loop must track (max|e| after 10 s below
+/// The firmware's MCU builds, clippy-clean: the library alone (no_std, with and without
+/// defmt), the QEMU binary and the STM32F405 board binary (which cannot run here).
+pub fn thumb_builds() -> Result<(), String> {
+    ensure_thumb_target()?;
+    let thumb = ["--target", TARGET, "--release"];
+    let strict = ["--", "-D", "warnings"];
+    for features in ["defmt", "qemu", "stm32f405"] {
+        sh(cargo()
+            .args(["clippy", "-p", "firmware-example", "--features", features])
+            .args(thumb)
+            .args(strict))?;
+    }
+    sh(cargo().args(["build", "-p", "firmware-example"]).args(thumb))?;
+    sh(cargo()
+        .args([
+            "build",
+            "-p",
+            "firmware-example",
+            "--features",
+            "stm32f405",
+            "--bin",
+            "stm32f405-servo",
+        ])
+        .args(thumb))?;
+    Ok(())
+}
+
+/// Part of `cargo xtask test`: the MCU builds, then the closed loop must track (max|e| after 10 s below
 /// [`MAX_ERROR_BOUND_MM`]) with no fault, every step run and no simulation overrun.
 pub fn check_in_test() -> Result<(), String> {
+    thumb_builds()?;
     let o = closed_loop()?;
     println!("{} ({:.1} s wall)", summary(&o), o.wall_seconds);
     let mut problems = Vec::new();
