@@ -207,8 +207,9 @@ pub fn thumb_builds() -> Result<(), String> {
     Ok(())
 }
 
-/// Part of `cargo xtask test`: the MCU builds, then the closed loop must track (max|e| after 10 s below
-/// [`MAX_ERROR_BOUND_MM`]) with no fault, every step run and no simulation overrun.
+/// Part of `cargo xtask test`: the MCU builds, then the closed loop must track (max|e| after
+/// 10 s below [`MAX_ERROR_BOUND_MM`]) with no fault, every injected bad frame dropped, every
+/// step run and no simulation overrun.
 pub fn check_in_test() -> Result<(), String> {
     thumb_builds()?;
     let o = closed_loop()?;
@@ -222,6 +223,14 @@ pub fn check_in_test() -> Result<(), String> {
     }
     if o.faults != 0 {
         problems.push(format!("{} faults", o.faults));
+    }
+    // The binary injects one bad frame every 1000 ticks: each must be dropped, none may trip.
+    if o.dropped != o.steps / 1000 {
+        problems.push(format!(
+            "{} frames dropped, {} injected",
+            o.dropped,
+            o.steps / 1000
+        ));
     }
     if o.steps != 200_000 {
         problems.push(format!("{} steps instead of 200000", o.steps));

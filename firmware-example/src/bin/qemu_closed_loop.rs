@@ -38,6 +38,9 @@ const ICOUNT_SHIFT: u32 = 1;
 const DEADLINE_INSTRUCTIONS: u32 = 168_000_000 / RATE_HZ * 4 / 5;
 const DEADLINE_COUNTS: u32 = DEADLINE_INSTRUCTIONS * (1 << ICOUNT_SHIFT) / 40;
 
+/// A bad encoder frame is injected every this many ticks.
+const INJECT_EVERY: u32 = 1000;
+
 type Servo = ServoLoop<SimEncoders, SimMotors, AnySubTask<f32>, Circle<f32>>;
 
 struct App {
@@ -221,6 +224,23 @@ fn SysTick() {
             app.rig.sense(app.servo.encoders_mut());
         }
         app.started = true;
+        // Every 1000th tick one encoder's next frame goes bad (bad parity, error flag or an
+        // SPI error in turn): the loop must drop it, hold the last angle and keep going.
+        if p.ticks % INJECT_EVERY == INJECT_EVERY / 2 {
+            let n = p.ticks / INJECT_EVERY;
+            let e = app.servo.encoders_mut();
+            let enc = match n % 3 {
+                0 => &mut e.0,
+                1 => &mut e.1,
+                _ => &mut e.2,
+            };
+            let inject = &mut enc.spi_mut().inject;
+            match (n / 3) % 3 {
+                0 => inject.bad_parity = 1,
+                1 => inject.error_flag = 1,
+                _ => inject.spi_errors = 1,
+            }
+        }
         let t = app.servo.time();
         let _ = app.servo.tick_timed(now);
         // Judge the true arm, not what the encoders say.

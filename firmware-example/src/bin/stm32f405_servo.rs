@@ -1,10 +1,13 @@
 //! The servo loop on an STM32F405 (the ODrive v3 MCU) through stm32f4xx-hal.
 //!
-//! TIM2's update interrupt at [`RATE_HZ`] runs one step: three AS5047P on SPI3, the
-//! controller, three PWM channels of TIM1 with direction and enable pins. The DWT cycle
-//! counter times every step (last and maximum, as ODrive's task timers do); a step longer
-//! than [`DEADLINE_CYCLES`] latches `Fault::DeadlineMissed` and the drivers go off.
-//! Logging over defmt-rtt; `cargo run` flashes it through probe-rs (see `.cargo/config.toml`).
+//! TIM1 makes the PWM at [`PWM_HZ`]; its update interrupt runs one servo step on every
+//! second period ([`RATE_HZ`]): three AS5047P on SPI3, the controller, three TIM1 channels
+//! with direction and enable pins. TIM1's compare registers are preloaded, so a duty written
+//! during the step takes effect at the next update, half a servo period after the samples
+//! (see [`DEADLINE_CYCLES`]). The DWT cycle counter times every step (last and maximum, as
+//! ODrive's task timers do); a step longer than the deadline latches
+//! `Fault::DeadlineMissed` and the drivers go off. Logging over defmt-rtt; `cargo run`
+//! flashes it through probe-rs (see `.cargo/config.toml`).
 //!
 //! Example wiring (ODrive v3.x header names in brackets; adapt to your board):
 //!
@@ -33,19 +36,24 @@ use embedded_hal_bus::spi::{CriticalSectionDevice, NoDelay};
 use firmware_example::{board, As5047, Motor, ServoLoop, State};
 use panic_probe as _;
 use stm32f4xx_hal::gpio::{Output, Pin};
-use stm32f4xx_hal::pac::{self, interrupt, Interrupt, TIM2};
+use stm32f4xx_hal::pac::{self, interrupt, Interrupt, TIM1};
 use stm32f4xx_hal::prelude::*;
 use stm32f4xx_hal::rcc::Config;
 use stm32f4xx_hal::spi::{Mode, Phase, Polarity, Spi};
-use stm32f4xx_hal::timer::{CounterHz, Event, Flag, PwmChannel};
+use stm32f4xx_hal::timer::{Event, Flag, PwmChannel, PwmHzManager};
 
-/// Servo rate. With the paper's K_r = 20, a one-sample actuation delay (the PWM registers
-/// are preloaded, so a duty written during period k acts from period k+1) and the whole
-/// joint space, the sampled-data gate needs T_s < 62 µs: 20 kHz passes, 10 kHz does not.
-const RATE_HZ: u32 = 20_000;
+/// PWM frequency of TIM1 (inaudible; one update event every 50 µs).
+const PWM_HZ: u32 = 20_000;
+/// Servo rate: one step every second PWM period.
+const RATE_HZ: u32 = PWM_HZ / 2;
 const SYSCLK_HZ: u32 = 168_000_000;
-/// 80 % of the period, leaving room for the interrupt entry and the logger.
-const DEADLINE_CYCLES: u32 = SYSCLK_HZ / RATE_HZ * 4 / 5;
+/// The step must end before the PWM update in the middle of its servo period (50 µs after
+/// it started), so that its duty acts with a delay of exactly half a period: for the fast
+/// mode v ← v − a((1−d)vₖ + d vₖ₋₁) with d = ½ the bound is a < 2, the same as without
+/// delay, which is why the gate below uses `ActuationDelay::None`. 45 µs leaves 5 µs for
+/// interrupt entry. A step that misses it would act a full period late (bound a < 1, which
+/// K_r = 20 at 10 kHz does not meet over the whole joint space), so it is a fault.
+const DEADLINE_CYCLES: u32 = SYSCLK_HZ / 1_000_000 * 45;
 /// AS5047P: SPI mode 1, ≤ 10 MHz.
 const SPI_MODE: Mode = Mode {
     polarity: Polarity::IdleLow,
@@ -67,7 +75,7 @@ type Motors = (
 type Servo = ServoLoop<Encoders, Motors, AnySubTask<f32>, Circle<f32>>;
 
 static SERVO: Mutex<RefCell<Option<Servo>>> = Mutex::new(RefCell::new(None));
-static TIMER: Mutex<RefCell<Option<CounterHz<TIM2>>>> = Mutex::new(RefCell::new(None));
+static PWM: Mutex<RefCell<Option<PwmHzManager<TIM1>>>> = Mutex::new(RefCell::new(None));
 
 fn halt() -> ! {
     loop {
@@ -110,7 +118,7 @@ fn main() -> ! {
         As5047::new(cs3, enc),
     );
 
-    let (_pwm, (ch1, ch2, ch3, ..)) = dp.TIM1.pwm_hz(20.kHz(), &mut rcc);
+    let (mut pwm, (ch1, ch2, ch3, ..)) = dp.TIM1.pwm_hz(PWM_HZ.Hz(), &mut rcc);
     let (mut ch1, mut ch2, mut ch3) = (ch1.with(gpioa.pa8), ch2.with(gpioa.pa9), ch3.with(gpioa.pa10));
     ch1.enable();
     ch2.enable();
@@ -141,7 +149,7 @@ fn main() -> ! {
         joint: Joint::Second,
         target: 1.0,
     });
-    let config = board::servo_config(RATE_HZ as f32, DEADLINE_CYCLES, ActuationDelay::OneSample);
+    let config = board::servo_config(RATE_HZ as f32, DEADLINE_CYCLES, ActuationDelay::None);
     let mut servo = match ServoLoop::new(config, subtask, Circle::paper(), encoders, motors) {
         Ok(s) => s,
         Err(e) => {
@@ -164,17 +172,13 @@ fn main() -> ! {
         }
     }
 
-    let mut timer = dp.TIM2.counter_hz(&mut rcc);
-    if timer.start(RATE_HZ.Hz()).is_err() {
-        halt()
-    }
-    timer.listen(Event::Update);
+    pwm.listen(Event::Update);
     free(|cs| {
         SERVO.borrow(cs).replace(Some(servo));
-        TIMER.borrow(cs).replace(Some(timer));
+        PWM.borrow(cs).replace(Some(pwm));
     });
     // SAFETY: the handler's shared state is initialised above.
-    unsafe { cortex_m::peripheral::NVIC::unmask(Interrupt::TIM2) };
+    unsafe { cortex_m::peripheral::NVIC::unmask(Interrupt::TIM1_UP_TIM10) };
 
     let mut last_report = DWT::cycle_count();
     loop {
@@ -210,10 +214,15 @@ fn main() -> ! {
 }
 
 #[interrupt]
-fn TIM2() {
+fn TIM1_UP_TIM10() {
+    static mut ODD: bool = false;
+    *ODD = !*ODD;
     free(|cs| {
-        if let Some(t) = TIMER.borrow(cs).borrow_mut().as_mut() {
-            t.clear_flags(Flag::Update);
+        if let Some(p) = PWM.borrow(cs).borrow_mut().as_mut() {
+            p.clear_flags(Flag::Update);
+        }
+        if !*ODD {
+            return;
         }
         if let Some(servo) = SERVO.borrow(cs).borrow_mut().as_mut() {
             let _ = servo.tick_timed(DWT::cycle_count);
