@@ -219,18 +219,145 @@ fn dispatch(command: Command) -> Result<(), String> {
 }
 
 fn paper(out: &std::path::Path) -> Result<(), String> {
+    use host_sim::plots::{save, Chart, Legend, Series, PALETTE};
     let mut all = Vec::new();
+    let mut runs = std::collections::BTreeMap::new();
+    println!(
+        "host-sim paper: Section V of the paper and its variants -> {}",
+        out.display()
+    );
     for name in PAPER_SET {
         let s = scenario::load(name).map_err(|e| e.to_string())?;
         let w = runner::run_and_write(&s, out, true)?;
         println!("{}", w.metrics.line());
         all.push(w.metrics);
+        runs.insert(name.to_string(), w.run.samples);
     }
+    let get = |n: &str| runs.get(n).map(Vec::as_slice).unwrap_or(&[]);
+    let series = |n: &str, color, f: &dyn Fn(&host_sim::sim::Sample) -> f64| {
+        let d = host_sim::plots::decimate(get(n), 2500);
+        Series::solid(n, color, d.iter().map(|s| (s.t, f(s))).collect())
+    };
+    // The paper's figures as it shows them: set 1 above set 2.
+    for (suffix, s1, s2) in [
+        ("", "paper-set1", "paper-set2"),
+        ("_horizontal", "paper-set1-horizontal", "paper-set2-horizontal"),
+    ] {
+        let err = |n: &str, title: &str| Chart {
+            title: format!("{title} ({n}): position error"),
+            x_label: "time [s]".into(),
+            y_label: "(x_d − x) [cm]".into(),
+            series: {
+                let d = host_sim::plots::decimate(get(n), 2500);
+                vec![
+                    Series::solid(
+                        "error (X_d − X)",
+                        PALETTE[0],
+                        d.iter().map(|s| (s.t, s.e[0] * 100.0)).collect(),
+                    ),
+                    Series::solid(
+                        "error (Z_d − Z)",
+                        PALETTE[1],
+                        d.iter().map(|s| (s.t, s.e[1] * 100.0)).collect(),
+                    ),
+                ]
+            },
+            legend: Legend::LowerRight,
+            ..Chart::default()
+        };
+        save(
+            &out.join(format!("paper_fig1{suffix}")),
+            &[
+                err(s1, "Set 1, without sub-task"),
+                err(s2, "Set 2, with sub-task"),
+            ],
+            (1000, 800),
+        )?;
+        let joints = |n: &str, title: &str| Chart {
+            title: format!("{title} ({n}): joint positions"),
+            x_label: "time [s]".into(),
+            y_label: "[rad]".into(),
+            series: (0..3)
+                .map(|i| series(n, PALETTE[i], &|s| s.theta[i]))
+                .zip(["θ1", "θ2", "θ3"])
+                .map(|(mut s, l)| {
+                    s.label = l.into();
+                    s
+                })
+                .collect(),
+            legend: Legend::MiddleRight,
+            ..Chart::default()
+        };
+        save(
+            &out.join(format!("paper_fig2{suffix}")),
+            &[
+                joints(s1, "Set 1, without sub-task"),
+                joints(s2, "Set 2, with sub-task"),
+            ],
+            (1000, 800),
+        )?;
+    }
+    // The paper's claim: asymptotic (law 23) versus ultimately bounded (Remark 4) sub-task error.
+    let set2 = [
+        "paper-set2",
+        "paper-set2-remark4",
+        "paper-set2-emk",
+        "paper-set2-horizontal",
+        "paper-set1",
+    ];
+    save(
+        &out.join("paper_subtask_comparison"),
+        &[Chart {
+            title: "sub-task error |y_s| = |θ2 − 1| (paper-set1: not controlled)".into(),
+            legend: Legend::LowerRight,
+            x_label: "time [s]".into(),
+            y_label: "|y_s| [rad]".into(),
+            series: set2
+                .iter()
+                .enumerate()
+                .map(|(i, n)| series(n, PALETTE[i], &|s| s.ys.abs()))
+                .collect(),
+            log_y: true,
+            ..Chart::default()
+        }],
+        (1000, 550),
+    )?;
+    save(
+        &out.join("paper_error_comparison"),
+        &[Chart {
+            title: "task-space error ‖e‖".into(),
+            x_label: "time [s]".into(),
+            y_label: "‖e‖ [m]".into(),
+            series: PAPER_SET
+                .iter()
+                .enumerate()
+                .map(|(i, n)| series(n, PALETTE[i % 6], &|s| s.e[0].hypot(s.e[1])))
+                .collect(),
+            log_y: true,
+            ..Chart::default()
+        }],
+        (1000, 550),
+    )?;
+    // Integration check: the same run at a 100× tighter tolerance.
+    let mut tight = scenario::load("paper-set2").map_err(|e| e.to_string())?;
+    tight.simulation = scenario::SimulationSpec::Continuous {
+        rtol: 1e-11,
+        atol: 1e-12,
+    };
+    let reference = host_sim::sim::run(&tight, Default::default())?;
+    let dev = get("paper-set2")
+        .iter()
+        .zip(&reference.samples)
+        .map(|(a, b)| (a.e[0] - b.e[0]).hypot(a.e[1] - b.e[1]))
+        .fold(0.0, f64::max);
+    println!("integration check (paper-set2): max ‖e(rtol 1e-9) − e(rtol 1e-11)‖ over 50 s = {dev:.2e} m");
     let path = out.join("paper_metrics.json");
     let text = serde_json::to_string_pretty(&all).map_err(|e| e.to_string())?;
     std::fs::write(&path, text + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
     println!(
-        "wrote {} and the per-run CSV, metrics and figures",
+        "wrote {} (and per run: <name>.csv, <name>_metrics.json, <name>_fig1_errors/_fig2_joints/_fig3_path/\
+         _lyapunov/_torque/_phihat .png+.svg; paper_fig1, paper_fig2, paper_subtask_comparison, \
+         paper_error_comparison)",
         path.display()
     );
     Ok(())

@@ -66,6 +66,20 @@ pub struct Chart {
     pub log_y: bool,
     /// Same scale on both axes (paths in the plane).
     pub equal_aspect: bool,
+    /// Where the legend goes (default: upper right).
+    pub legend: Legend,
+}
+
+/// Legend placement.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Legend {
+    /// Upper right corner.
+    #[default]
+    UpperRight,
+    /// Lower right corner.
+    LowerRight,
+    /// Middle of the right edge.
+    MiddleRight,
 }
 
 /// Colours that stay distinguishable in print.
@@ -182,8 +196,12 @@ where
         .y_label_area_size(70)
         .build_cartesian_2d(x, y)
         .map_err(|e| e.to_string())?;
-    ctx.configure_mesh()
-        .x_desc(chart.x_label.as_str())
+    let log_labels = |v: &f64| format!("{v:.0e}");
+    let mut mesh = ctx.configure_mesh();
+    if chart.log_y {
+        mesh.y_label_formatter(&log_labels);
+    }
+    mesh.x_desc(chart.x_label.as_str())
         .y_desc(chart.y_label.as_str())
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 16))
@@ -215,7 +233,11 @@ where
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 14))
-        .position(SeriesLabelPosition::UpperRight)
+        .position(match chart.legend {
+            Legend::UpperRight => SeriesLabelPosition::UpperRight,
+            Legend::LowerRight => SeriesLabelPosition::LowerRight,
+            Legend::MiddleRight => SeriesLabelPosition::MiddleRight,
+        })
         .draw()
         .map_err(|e| e.to_string())?;
     Ok(())
@@ -308,6 +330,7 @@ pub fn run_figures(
                 Series::solid("error (X_d − X)", PALETTE[0], col(&|s| s.e[0] * 100.0)),
                 Series::solid("error (Z_d − Z)", PALETTE[1], col(&|s| s.e[1] * 100.0)),
             ],
+            legend: Legend::LowerRight,
             ..Chart::default()
         }],
         (1000, 500),
@@ -335,6 +358,7 @@ pub fn run_figures(
             x_label: "time [s]".into(),
             y_label: "joint angle [rad]".into(),
             series: joints,
+            legend: Legend::MiddleRight,
             ..Chart::default()
         }],
         (1000, 500),
@@ -374,6 +398,7 @@ pub fn run_figures(
                 ),
             ],
             log_y: true,
+            legend: Legend::UpperRight,
             ..Chart::default()
         }],
         (1000, 500),
