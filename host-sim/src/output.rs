@@ -12,7 +12,33 @@ pub const CSV_COLUMNS: &[&str] = &[
     "phihat7", "phihat8", "phihat9", "phihat10", "phihat11", "phihat12", "V", "V1", "r1", "r2", "r3",
 ];
 
-/// Writes the samples as CSV (header line, then one row per sample; full f64 precision).
+/// A number with 9 significant digits, trailing zeros dropped (20.016, 5.3342e-05, 0).
+/// Nine digits are far below anything the model resolves and keep a 50 s run's CSV small.
+pub fn format_number(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let a = v.abs();
+    let trim = |s: String| -> String {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    };
+    if (1e-3..1e6).contains(&a) {
+        let decimals = (8 - a.log10().floor() as i32).max(0) as usize;
+        trim(format!("{v:.decimals$}"))
+    } else {
+        let s = format!("{v:.8e}");
+        match s.split_once('e') {
+            Some((m, e)) => format!("{}e{e}", trim(m.to_string())),
+            None => s,
+        }
+    }
+}
+
+/// Writes the samples as CSV (header line, then one row per sample, 9 significant digits).
 pub fn write_csv(path: &Path, samples: &[Sample]) -> std::io::Result<()> {
     let file = std::fs::File::create(path)?;
     let mut w = std::io::BufWriter::new(file);
@@ -37,7 +63,7 @@ pub fn write_csv_to(w: &mut impl Write, samples: &[Sample]) -> std::io::Result<(
         fields.push(s.lyapunov);
         fields.push(s.lyapunov_tracking);
         fields.extend(s.r);
-        let line: Vec<String> = fields.iter().map(|v| format!("{v}")).collect();
+        let line: Vec<String> = fields.iter().map(|v| format_number(*v)).collect();
         writeln!(w, "{}", line.join(","))?;
     }
     Ok(())
@@ -130,5 +156,27 @@ impl Metrics {
             self.wall_seconds,
             status
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_keep_nine_significant_digits_and_read_back() {
+        assert_eq!(format_number(20.016000000000002), "20.016");
+        assert_eq!(format_number(0.0), "0");
+        assert_eq!(format_number(-4.37e-2), "-0.0437");
+        assert_eq!(format_number(5.334187e-5), "5.334187e-5");
+        assert_eq!(format_number(1.0), "1");
+        let mut x = 1.234567891234e-9;
+        while x < 1e9 {
+            for v in [x, -x, x * 0.999_999_999_7] {
+                let back: f64 = format_number(v).parse().unwrap_or(f64::NAN);
+                assert!(((back - v) / v).abs() <= 5e-9, "{v} -> {}", format_number(v));
+            }
+            x *= 3.7;
+        }
     }
 }

@@ -176,10 +176,11 @@ fn csv_has_the_documented_schema_on_a_1ms_grid_in_si_units() {
         let (a, b, c) = (r[col("theta1")], r[col("theta2")], r[col("theta3")]);
         let x = l1 * a.cos() + l2 * (a + b).cos() + l3 * (a + b + c).cos();
         let z = l1 * a.sin() + l2 * (a + b).sin() + l3 * (a + b + c).sin();
-        assert!((r[col("x")] - x).abs() < 1e-12 && (r[col("z")] - z).abs() < 1e-12);
-        assert!((r[col("e_x")] - (r[col("xd")] - r[col("x")])).abs() < 1e-15);
-        assert!((r[col("e_z")] - (r[col("zd")] - r[col("z")])).abs() < 1e-15);
-        assert!((r[col("y_s")] - (b - 1.0)).abs() < 1e-15);
+        assert!((r[col("x")] - x).abs() < 1e-8 && (r[col("z")] - z).abs() < 1e-8);
+        // Nine significant digits are written.
+        assert!((r[col("e_x")] - (r[col("xd")] - r[col("x")])).abs() < 1e-8);
+        assert!((r[col("e_z")] - (r[col("zd")] - r[col("z")])).abs() < 1e-8);
+        assert!((r[col("y_s")] - (b - 1.0)).abs() < 1e-8);
     }
     // The paper's start: θ(0) = (0.1, 0.5, 1.5) at rest, φ̂(0) = 0, e(0) ≈ (−4.4, −0.2) cm.
     let first = &rows[0];
