@@ -757,7 +757,10 @@ fn markdown(m: &Measurement, host: Option<&str>) -> Result<String, String> {
             let _ = writeln!(
                 w,
                 "One `cargo bench -p cortex-m-bench --bench host` run on the x86_64 host, short measurement \
-                 (1 s warm-up, 3 s), state 1: the core's step in f32 and f64.\n"
+                 (1 s warm-up, 3 s), state 1: the core's step in f32 and f64 against the naive first version \
+                 a user might write (nalgebra dynamic matrices, SVD pseudo-inverse, P, d(J⁺)/dt, C and the \
+                 3×12 Y formed as matrices: `firmware-example/bench/benches/naive.rs`; the test \
+                 `naive_baseline` checks it gives the core's τ and φ̂ to 1e-9).\n"
             );
             let _ = writeln!(w, "{h}");
         }

@@ -239,6 +239,19 @@ fn new_ctx() -> Option<Ctx> {
 
 fn run() -> Result<(), &'static str> {
     let counter = Counter::start();
+    if cfg!(feature = "profile") {
+        let mut c = new_ctx().ok_or("controller configuration rejected")?;
+        let raw = (&raw mut c).cast::<c_void>();
+        for (i, _) in STATES.iter().enumerate() {
+            prepare(&mut c, i);
+            for _ in 0..25 {
+                // SAFETY: `raw` points to `c`, which lives across the call.
+                unsafe { bench_adaptive_step(raw) };
+            }
+        }
+        hprintln!("end");
+        return Ok(());
+    }
     hprintln!("bench 1 counter={}", counter.name());
     for cal in harness::CALIBRATION {
         let [t0, t1] = counter.timed(cal.function, core::ptr::null_mut());
