@@ -24,6 +24,9 @@ enum Command {
         /// Output folder.
         #[arg(long, default_value = "out")]
         out: PathBuf,
+        /// Also copy the README's figures (PNG) into this folder (e.g. host-sim/figures).
+        #[arg(long)]
+        snapshot: Option<PathBuf>,
     },
     /// Run one scenario: a built-in name or a TOML file.
     Run {
@@ -138,7 +141,7 @@ fn main() -> ExitCode {
 
 fn dispatch(command: Command) -> Result<(), String> {
     match command {
-        Command::Paper { out } => paper(&out),
+        Command::Paper { out, snapshot } => paper(&out, snapshot.as_deref()),
         Command::Run {
             scenario,
             out,
@@ -218,7 +221,22 @@ fn dispatch(command: Command) -> Result<(), String> {
     }
 }
 
-fn paper(out: &std::path::Path) -> Result<(), String> {
+/// The figures the README embeds (copied by `paper --snapshot`).
+const README_FIGURES: &[&str] = &[
+    "paper_fig1",
+    "paper_fig2",
+    "paper-set1_fig3_path",
+    "paper-set2_fig3_path",
+    "paper_fig1_horizontal",
+    "paper_fig2_horizontal",
+    "paper_subtask_comparison",
+    "paper_error_comparison",
+    "paper-set2_lyapunov",
+    "paper-set2_torque",
+    "paper-set2_phihat",
+];
+
+fn paper(out: &std::path::Path, snapshot: Option<&std::path::Path>) -> Result<(), String> {
     use host_sim::plots::{save, Chart, Legend, Series, PALETTE};
     let mut all = Vec::new();
     let mut runs = std::collections::BTreeMap::new();
@@ -326,6 +344,7 @@ fn paper(out: &std::path::Path) -> Result<(), String> {
         &out.join("paper_error_comparison"),
         &[Chart {
             title: "task-space error ‖e‖".into(),
+            legend: Legend::MiddleRight,
             x_label: "time [s]".into(),
             y_label: "‖e‖ [m]".into(),
             series: PAPER_SET
@@ -350,6 +369,18 @@ fn paper(out: &std::path::Path) -> Result<(), String> {
         .zip(&reference.samples)
         .map(|(a, b)| (a.e[0] - b.e[0]).hypot(a.e[1] - b.e[1]))
         .fold(0.0, f64::max);
+    if let Some(dir) = snapshot {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        for stem in README_FIGURES {
+            let (from, to) = (out.join(format!("{stem}.png")), dir.join(format!("{stem}.png")));
+            std::fs::copy(&from, &to).map_err(|e| format!("{} -> {}: {e}", from.display(), to.display()))?;
+        }
+        println!(
+            "copied {} README figures to {}",
+            README_FIGURES.len(),
+            dir.display()
+        );
+    }
     println!("integration check (paper-set2): max ‖e(rtol 1e-9) − e(rtol 1e-11)‖ over 50 s = {dev:.2e} m");
     let path = out.join("paper_metrics.json");
     let text = serde_json::to_string_pretty(&all).map_err(|e| e.to_string())?;
