@@ -55,5 +55,7 @@ pub fn servo_config(rate_hz: f32, deadline: u32, delay: ActuationDelay) -> Servo
         velocity_bandwidth: 0.25 * rate_hz,
         max_consecutive_bad_frames: 5,
         deadline,
+        // The paper's start is 4.4 cm off the circle; 10 cm means the arm is not following.
+        max_task_error: 0.10,
     }
 }

@@ -70,11 +70,18 @@ pub enum Fault {
         /// Joint index 0..=2.
         joint: u8,
     },
+    /// |e| = |x_d − x| (from the encoders) exceeded `max_task_error`: the arm is not
+    /// following (blocked, a wrong sign, an unstable loop).
+    TrackingError {
+        /// |e| at the trip, µm.
+        error_um: u32,
+    },
 }
 
 impl Fault {
     /// A stable numeric code for logs, a status register or a host protocol:
-    /// `0x01jj` encoder lost on joint jj, `0x0200` deadline, `0x03nn` controller, `0x04jj` motor.
+    /// `0x01jj` encoder lost on joint jj, `0x0200` deadline, `0x03nn` controller, `0x04jj` motor,
+    /// `0x0500` tracking error.
     pub fn code(&self) -> u16 {
         match self {
             Fault::EncoderLost { joint, .. } => 0x0100 | u16::from(*joint),
@@ -88,6 +95,7 @@ impl Fault {
                     }
             }
             Fault::MotorOutput { joint } => 0x0400 | u16::from(*joint),
+            Fault::TrackingError { .. } => 0x0500,
         }
     }
 }
@@ -104,6 +112,7 @@ impl core::fmt::Display for Fault {
             }
             Fault::Controller(e) => write!(f, "controller: {e}"),
             Fault::MotorOutput { joint } => write!(f, "motor output {joint} failed"),
+            Fault::TrackingError { error_um } => write!(f, "tracking error {error_um} µm over the limit"),
         }
     }
 }
@@ -122,7 +131,7 @@ pub enum ConfigureError {
     Motor(u8),
     /// The velocity observer cannot run at this bandwidth and rate.
     Velocity(crate::velocity::VelocityError),
-    /// `max_consecutive_bad_frames` must be ≥ 1, the deadline ≥ 1 count.
+    /// `max_consecutive_bad_frames` must be ≥ 1, the deadline ≥ 1 count, `max_task_error` > 0.
     Limits,
 }
 

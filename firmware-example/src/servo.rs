@@ -122,6 +122,9 @@ pub struct ServoConfig {
     pub max_consecutive_bad_frames: u8,
     /// The step deadline in counts of the board's cycle counter (≥ 1).
     pub deadline: u32,
+    /// |x_d − x| above this (m, > 0; `f32::INFINITY` disables) latches
+    /// [`Fault::TrackingError`].
+    pub max_task_error: f32,
 }
 
 /// Where the loop is.
@@ -209,7 +212,8 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
         let controller = Controller::new(config.controller, subtask).map_err(ConfigureError::Controller)?;
         let observer = TrackingObserver::new(config.velocity_bandwidth, config.controller.sample_period)
             .map_err(ConfigureError::Velocity)?;
-        if config.max_consecutive_bad_frames == 0 || config.deadline == 0 {
+        let error_limit_ok = config.max_task_error > 0.0 && !config.max_task_error.is_nan();
+        if config.max_consecutive_bad_frames == 0 || config.deadline == 0 || !error_limit_ok {
             return Err(ConfigureError::Limits);
         }
         let _ = motors.disable();
@@ -451,6 +455,13 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
                 return Err(self.inactive());
             }
         };
+        let error = out.task_error.norm();
+        if error > self.config.max_task_error {
+            self.trip(Fault::TrackingError {
+                error_um: (error * 1e6) as u32,
+            });
+            return Err(self.inactive());
+        }
         let commands = match self.motors.apply(&out.torque, &theta_dot) {
             Ok(c) => c,
             Err(joint) => {

@@ -23,6 +23,24 @@ struct Run {
 }
 
 fn setup(rate_hz: f32) -> (Servo, Rig<f64>) {
+    setup_with(rate_hz, board::motor(), 0.25 * rate_hz, board::PWM_MAX)
+}
+
+/// A drive that is nearly an ideal torque source: with R = 50 Ω the back-EMF damping
+/// (k_t N)²/R is 0.18 N·m·s/rad instead of 18, so only the sampled loop damps the arm.
+fn stiff_drive() -> firmware_example::MotorConfig {
+    let mut m = board::motor();
+    m.winding_resistance = 50.0;
+    m.bus_voltage = 2400.0;
+    m
+}
+
+fn setup_with(
+    rate_hz: f32,
+    motor: firmware_example::MotorConfig,
+    velocity_bandwidth: f32,
+    pwm_max: u16,
+) -> (Servo, Rig<f64>) {
     let home = board::HOME;
     let rig = Rig {
         plant: Plant::<f64>::paper(Vector3::from(home.map(f64::from))),
@@ -33,12 +51,14 @@ fn setup(rate_hz: f32) -> (Servo, Rig<f64>) {
         joint: Joint::Second,
         target: 1.0,
     });
+    let mut config = board::servo_config(rate_hz, u32::MAX, ActuationDelay::None);
+    config.velocity_bandwidth = velocity_bandwidth;
     let mut servo = ServoLoop::new(
-        board::servo_config(rate_hz, u32::MAX, ActuationDelay::None),
+        config,
         subtask,
         Circle::paper(),
         sim_encoders(board::encoder()),
-        sim_motors(board::motor(), board::PWM_MAX),
+        sim_motors(motor, pwm_max),
     )
     .expect("valid configuration");
     rig.sense(servo.encoders_mut());
@@ -62,6 +82,9 @@ fn run(servo: &mut Servo, rig: &mut Rig<f64>, seconds: f64, mut each: impl FnMut
     for k in 0..n {
         each(k, servo);
         let report = servo.tick();
+        if report.is_err() && servo.fault().is_some() {
+            break;
+        }
         assert!(rig.actuate(servo.motors_mut(), dt), "plant failed at tick {k}");
         rig.sense(servo.encoders_mut());
         let t = f64::from(k + 1) * dt;
@@ -154,4 +177,31 @@ fn a_lost_encoder_stops_the_arm_safely() {
     // Drivers disabled: the plant gets no torque and falls under gravity.
     let m = servo.motors_mut();
     assert!(!m.0.pins_mut().1.high && m.0.pwm_mut().duty == 0);
+}
+
+#[test]
+fn the_velocity_observer_must_be_fast_enough_and_the_tracking_fault_catches_it_if_not() {
+    // With an almost ideal torque drive, b = 2500 rad/s (rate/4) tracks ...
+    let (mut servo, mut rig) = setup_with(10_000.0, stiff_drive(), 2_500.0, 60_000);
+    let r = run(&mut servo, &mut rig, 20.0, |_, _| {});
+    eprintln!(
+        "HIL stiff drive, b = 2500 rad/s: max|e| 10-20 s = {:.3} mm",
+        r.max_error_10_20 * 1e3
+    );
+    assert_eq!((r.faults, r.state), (0, State::Armed));
+    assert!(r.max_error_10_20 < 2e-3);
+    // ... but b = 500 rad/s lags the fast joint mode (K_r/λ_min(M) ≈ 2300 rad/s on the
+    // circle) so much that the loop goes unstable, which the sampled-data gate (exact θ̇)
+    // cannot see; the tracking-error limit stops it.
+    let (mut servo, mut rig) = setup_with(10_000.0, stiff_drive(), 500.0, 60_000);
+    let r = run(&mut servo, &mut rig, 20.0, |_, _| {});
+    assert_eq!(r.faults, 1);
+    assert!(
+        matches!(
+            r.state,
+            State::Faulted(firmware_example::Fault::TrackingError { .. })
+        ),
+        "{:?}",
+        r.state
+    );
 }

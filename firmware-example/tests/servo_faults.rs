@@ -224,3 +224,44 @@ fn arming_is_refused_without_a_good_encoder_sample() {
     );
     assert!(outputs_safe(&mut servo));
 }
+
+#[test]
+fn limits_are_validated_at_construction() {
+    for f in [
+        |c: &mut ServoConfig| c.max_consecutive_bad_frames = 0,
+        |c: &mut ServoConfig| c.deadline = 0,
+        |c: &mut ServoConfig| c.max_task_error = 0.0,
+        |c: &mut ServoConfig| c.max_task_error = f32::NAN,
+    ] {
+        let mut config = board::servo_config(10_000.0, 1000, ActuationDelay::None);
+        f(&mut config);
+        let r = ServoLoop::new(
+            config,
+            AnySubTask::JointTarget(JointTarget {
+                joint: Joint::Second,
+                target: 1.0,
+            }),
+            Circle::paper(),
+            sim_encoders(board::encoder()),
+            sim_motors(board::motor(), board::PWM_MAX),
+        );
+        assert_eq!(r.err(), Some(firmware_example::ConfigureError::Limits));
+    }
+    // The observer must fit the rate: b·T_s ≤ 0.5.
+    let mut config = board::servo_config(10_000.0, 1000, ActuationDelay::None);
+    config.velocity_bandwidth = 6000.0;
+    let r = ServoLoop::new(
+        config,
+        AnySubTask::JointTarget(JointTarget {
+            joint: Joint::Second,
+            target: 1.0,
+        }),
+        Circle::paper(),
+        sim_encoders(board::encoder()),
+        sim_motors(board::motor(), board::PWM_MAX),
+    );
+    assert!(matches!(
+        r.err(),
+        Some(firmware_example::ConfigureError::Velocity(_))
+    ));
+}
