@@ -61,6 +61,10 @@ enum Command {
         /// Resolution of the search, Hz.
         #[arg(long, default_value_t = 1.0)]
         tol: f64,
+        /// Also probe every this many Hz from --lo to --hi and report whether stability is
+        /// monotonic in the rate (bisection assumes it).
+        #[arg(long)]
+        scan: Option<f64>,
         /// Output folder for stability.json.
         #[arg(long, default_value = "out")]
         out: PathBuf,
@@ -167,8 +171,9 @@ fn dispatch(command: Command) -> Result<(), String> {
             lo,
             hi,
             tol,
+            scan,
             out,
-        } => stability_cmd(&scenario, lo, hi, tol, &out),
+        } => stability_cmd(&scenario, lo, hi, tol, scan, &out),
         Command::Sweep {
             scenario,
             runs,
@@ -394,7 +399,14 @@ fn paper(out: &std::path::Path, snapshot: Option<&std::path::Path>) -> Result<()
     Ok(())
 }
 
-fn stability_cmd(name: &str, lo: f64, hi: f64, tol: f64, out: &std::path::Path) -> Result<(), String> {
+fn stability_cmd(
+    name: &str,
+    lo: f64,
+    hi: f64,
+    tol: f64,
+    scan: Option<f64>,
+    out: &std::path::Path,
+) -> Result<(), String> {
     use controller_core::stability::JointRange;
     let base = scenario::load(name).map_err(|e| e.to_string())?;
     // The continuous-time run tells which part of the joint space the trajectory visits.
@@ -406,7 +418,12 @@ fn stability_cmd(name: &str, lo: f64, hi: f64, tol: f64, out: &std::path::Path) 
     continuous.noise = None;
     let reference = host_sim::sim::run(&continuous, Default::default())?;
     let visited = stability::visited_range(&reference.samples);
-    let (probes, measured) = stability::boundary(&base, lo, hi, tol)?;
+    let reference_max_e = host_sim::output::Metrics::from_run(&base.name, &reference).max_e_after_10s_m;
+    let limit = stability::threshold(reference_max_e);
+    println!(
+        "criterion: completes and max‖e‖ over [10 s, end] < {limit:.2e} m (continuous time: {reference_max_e:.2e} m)"
+    );
+    let (probes, measured) = stability::boundary(&base, lo, hi, tol, limit)?;
     println!(
         "{:>10}  {:>8}  {:>16}  {:>12}  outcome",
         "rate [Hz]", "stable", "max|e|[10,T] [m]", "peak|τ| [N·m]"
@@ -419,6 +436,34 @@ fn stability_cmd(name: &str, lo: f64, hi: f64, tol: f64, out: &std::path::Path) 
         println!(
             "{:>10.1}  {:>8}  {:>16.3e}  {:>12.1}  {outcome}",
             p.rate_hz, p.stable, p.max_e_after_10s_m, p.peak_tau_nm
+        );
+    }
+    let mut scan_probes = Vec::new();
+    if let Some(step) = scan.filter(|s| *s > 0.0) {
+        let mut rate = lo;
+        while rate <= hi + 1e-9 {
+            scan_probes.push(stability::probe(&base, rate, limit)?);
+            rate += step;
+        }
+        let exceptions: Vec<String> = scan_probes
+            .iter()
+            .filter(|p| p.stable != (p.rate_hz >= measured))
+            .map(|p| {
+                format!(
+                    "{:.1} Hz {}",
+                    p.rate_hz,
+                    if p.stable { "stable" } else { "unstable" }
+                )
+            })
+            .collect();
+        println!(
+            "scan every {step} Hz over [{lo}, {hi}]: {} probes, {}",
+            scan_probes.len(),
+            if exceptions.is_empty() {
+                "all unstable below and stable above the boundary (monotonic)".to_string()
+            } else {
+                format!("NOT monotonic: {}", exceptions.join(", "))
+            }
         );
     }
     let (lambda_path, at) = stability::min_eigenvalue_along(&base, &reference.samples)?;
@@ -459,7 +504,8 @@ fn stability_cmd(name: &str, lo: f64, hi: f64, tol: f64, out: &std::path::Path) 
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
     let json = serde_json::json!({
         "scenario": base.name,
-        "criterion": format!("completed and max |e| over [10 s, end] < {} m", stability::STABLE_ERROR_M),
+        "criterion": format!("completed and max |e| over [10 s, end] < {limit} m"),
+        "continuous_time_max_e_after_10s_m": reference_max_e,
         "measured_slowest_stable_rate_hz": measured,
         "resolution_hz": tol,
         "predicted_along_path": {
@@ -477,6 +523,7 @@ fn stability_cmd(name: &str, lo: f64, hi: f64, tol: f64, out: &std::path::Path) 
             "slowest_stable_rate_hz": 1.0 / full.max_stable_period,
         },
         "probes": probes,
+        "scan": scan_probes,
     });
     let path = out.join("stability.json");
     std::fs::write(

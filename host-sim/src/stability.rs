@@ -7,16 +7,22 @@ use crate::sim::{run, Outcome, RunOptions};
 use controller_core::stability::{check_sampled_data, ActuationDelay, JointRange, SampledDataReport};
 use serde::Serialize;
 
-/// A run counts as stable when it completes and max ‖e‖ over [10 s, end] stays below this
-/// (the continuous-time paper run reaches 0.19 mm; an unstable hold grows to decimetres).
+/// A run counts as stable when it completes and max ‖e‖ over [10 s, end] stays below
+/// max(this, 2 × the continuous-time run's value): the continuous paper runs reach 0.09–2.6 mm,
+/// an unstable hold grows to decimetres within seconds.
 pub const STABLE_ERROR_M: f64 = 1e-3;
+
+/// The error bound [`probe`] judges by, given the continuous-time run's max ‖e‖[10 s, end].
+pub fn threshold(continuous_max_e: f64) -> f64 {
+    STABLE_ERROR_M.max(2.0 * continuous_max_e)
+}
 
 /// One probe of the boundary search.
 #[derive(Debug, Clone, Serialize)]
 pub struct Probe {
     /// Servo rate, Hz.
     pub rate_hz: f64,
-    /// Completed with max ‖e‖[10 s, end] < [`STABLE_ERROR_M`].
+    /// Completed with max ‖e‖[10 s, end] below the threshold (see [`threshold`]).
     pub stable: bool,
     /// max ‖e‖ over [10 s, end], m (over what was simulated if the run stopped).
     pub max_e_after_10s_m: f64,
@@ -38,8 +44,8 @@ pub fn at_rate(base: &Scenario, rate_hz: f64) -> Scenario {
     s
 }
 
-/// Runs `base` in sampled data at `rate_hz` and judges it.
-pub fn probe(base: &Scenario, rate_hz: f64) -> Result<Probe, String> {
+/// Runs `base` in sampled data at `rate_hz` and judges it against `limit` (m).
+pub fn probe(base: &Scenario, rate_hz: f64, limit: f64) -> Result<Probe, String> {
     let s = at_rate(base, rate_hz);
     let r = run(
         &s,
@@ -58,7 +64,7 @@ pub fn probe(base: &Scenario, rate_hz: f64) -> Result<Probe, String> {
     };
     Ok(Probe {
         rate_hz,
-        stable: completed && max_e < STABLE_ERROR_M,
+        stable: completed && max_e < limit,
         max_e_after_10s_m: max_e,
         peak_tau_nm: m.peak_tau_nm.iter().copied().fold(0.0, f64::max),
         outcome: r.outcome,
@@ -67,10 +73,16 @@ pub fn probe(base: &Scenario, rate_hz: f64) -> Result<Probe, String> {
 
 /// Bisection on the rate between an unstable `lo` and a stable `hi` (Hz) down to `tol` Hz.
 /// Returns every probe and the slowest rate found stable.
-pub fn boundary(base: &Scenario, lo: f64, hi: f64, tol: f64) -> Result<(Vec<Probe>, f64), String> {
+pub fn boundary(
+    base: &Scenario,
+    lo: f64,
+    hi: f64,
+    tol: f64,
+    limit: f64,
+) -> Result<(Vec<Probe>, f64), String> {
     let mut probes = Vec::new();
-    let p_lo = probe(base, lo)?;
-    let p_hi = probe(base, hi)?;
+    let p_lo = probe(base, lo, limit)?;
+    let p_hi = probe(base, hi, limit)?;
     let (lo_stable, hi_stable) = (p_lo.stable, p_hi.stable);
     probes.push(p_lo);
     probes.push(p_hi);
@@ -84,7 +96,7 @@ pub fn boundary(base: &Scenario, lo: f64, hi: f64, tol: f64) -> Result<(Vec<Prob
     let (mut a, mut b) = (lo, hi);
     while b - a > tol {
         let mid = 0.5 * (a + b);
-        let p = probe(base, mid)?;
+        let p = probe(base, mid, limit)?;
         if p.stable {
             b = mid;
         } else {
@@ -178,8 +190,8 @@ mod tests {
     fn short_runs_separate_a_fast_stable_hold_from_a_slow_unstable_one() {
         let mut s = load("paper-set2").unwrap_or_else(|e| panic!("{e}"));
         s.duration = 12.0;
-        let fast = probe(&s, 5000.0).unwrap_or_else(|e| panic!("{e}"));
-        let slow = probe(&s, 800.0).unwrap_or_else(|e| panic!("{e}"));
+        let fast = probe(&s, 5000.0, STABLE_ERROR_M).unwrap_or_else(|e| panic!("{e}"));
+        let slow = probe(&s, 800.0, STABLE_ERROR_M).unwrap_or_else(|e| panic!("{e}"));
         assert!(fast.stable, "{fast:?}");
         assert!(!slow.stable, "{slow:?}");
     }
