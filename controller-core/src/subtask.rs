@@ -146,7 +146,7 @@ pub enum AnySubTask<T> {
 }
 
 impl<T: Real> SubTask<T> for AnySubTask<T> {
-    #[inline]
+    #[inline(always)]
     fn evaluate(&self, theta: &Vector3<T>, theta_dot: &Vector3<T>, trig: &JointTrig<T>) -> SubTaskValue<T> {
         match self {
             AnySubTask::JointTarget(s) => s.evaluate(theta, theta_dot, trig),

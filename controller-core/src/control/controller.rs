@@ -1,10 +1,10 @@
 //! The stateful controller: one `step` per servo tick (inputs validated, state kept).
 
 use super::config::{ControllerConfig, ModelKnowledge};
-use super::law::{evaluate, Evaluation, Flags};
+use super::law::{evaluate_for, Evaluation, Flags};
 use crate::error::{ConfigError, Input, StepError};
 use crate::model::params::ParameterVector;
-use crate::scalar::Real;
+use crate::scalar::{all_finite, Real};
 use crate::subtask::SubTask;
 use crate::trajectory::{DesiredSample, Trajectory};
 use nalgebra::{Vector2, Vector3};
@@ -33,20 +33,23 @@ pub struct Controller<T: Real, S> {
     subtask: S,
     /// φ for the exact-model law, φ̂ for the adaptive one.
     parameters: ParameterVector<T>,
+    /// Γ T_s, the per-sample gain of the discrete update (zero for the exact-model law).
+    gamma_dt: ParameterVector<T>,
 }
 
 impl<T: Real, S: SubTask<T>> Controller<T, S> {
     /// Validates `config` and builds the controller (φ̂ = φ̂(0) for the adaptive law).
     pub fn new(config: ControllerConfig<T>, subtask: S) -> Result<Self, ConfigError> {
         config.validate()?;
-        let parameters = match &config.model {
-            ModelKnowledge::Exact(p) => p.to_vector(),
-            ModelKnowledge::Adaptive(a) => a.initial_estimate,
+        let (parameters, gamma_dt) = match &config.model {
+            ModelKnowledge::Exact(p) => (p.to_vector(), ParameterVector::zeros()),
+            ModelKnowledge::Adaptive(a) => (a.initial_estimate, a.gamma * config.sample_period),
         };
         Ok(Self {
             config,
             subtask,
             parameters,
+            gamma_dt,
         })
     }
 
@@ -83,6 +86,7 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
     }
 
     /// Checks a measurement and a desired sample against the configured ranges.
+    #[inline(always)]
     pub fn validate_inputs(
         &self,
         theta: &Vector3<T>,
@@ -90,6 +94,19 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
         desired: &DesiredSample<T>,
     ) -> Result<(), StepError> {
         let c = &self.config;
+        // Fast path: one compare per value (a NaN fails every compare). Only when it fails
+        // does the slow path below work out which input to name.
+        let inside =
+            |v: &Vector3<T>, limit: T| (v.x.abs() <= limit) & (v.y.abs() <= limit) & (v.z.abs() <= limit);
+        let inside2 = |v: &Vector2<T>, limit: T| v.norm_squared() <= limit * limit;
+        if inside(theta, c.max_abs_joint_angle)
+            & inside(theta_dot, c.max_joint_velocity)
+            & inside2(&desired.position, c.max_desired_position)
+            & inside2(&desired.velocity, c.max_desired_velocity)
+            & inside2(&desired.acceleration, c.max_desired_acceleration)
+        {
+            return Ok(());
+        }
         let within = |v: &Vector3<T>, limit: T, input: Input| {
             if !v.iter().all(|x| x.finite()) {
                 Err(StepError::NonFinite(input))
@@ -122,6 +139,7 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
 
     /// Evaluates the law at `phi` without changing any state (used by continuous-time
     /// simulation, where φ̂ is part of the ODE state).
+    #[inline(always)]
     pub fn evaluate_with(
         &self,
         phi: &ParameterVector<T>,
@@ -130,13 +148,20 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
         desired: &DesiredSample<T>,
     ) -> Result<Evaluation<T>, StepError> {
         self.validate_inputs(theta, theta_dot, desired)?;
-        if !phi.iter().all(|v| v.finite()) {
+        if !all_finite(phi.iter().copied()) {
             return Err(StepError::Numerical);
         }
-        let ev = evaluate(&self.config, &self.subtask, phi, theta, theta_dot, desired);
-        let finite =
-            ev.torque.iter().all(|v| v.finite()) && ev.regressor_transpose_r.iter().all(|v| v.finite());
-        if finite {
+        let adaptive = matches!(self.config.model, ModelKnowledge::Adaptive(_));
+        let ev = evaluate_for(
+            &self.config,
+            &self.subtask,
+            phi,
+            theta,
+            theta_dot,
+            desired,
+            adaptive,
+        );
+        if all_finite(ev.torque.iter().chain(ev.regressor_transpose_r.iter()).copied()) {
             Ok(ev)
         } else {
             Err(StepError::Numerical)
@@ -152,9 +177,19 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
     }
 
     /// τ clipped to the torque limits, and whether it was clipped.
+    #[inline(always)]
     pub fn saturate(&self, torque: &Vector3<T>) -> (Vector3<T>, bool) {
         let l = &self.config.torque_limit;
-        let clip = |v: T, lim: T| v.max(-lim).min(lim);
+        // Compare and select (`max`/`min` are library calls on an M4F).
+        let clip = |v: T, lim: T| {
+            if v > lim {
+                lim
+            } else if v < -lim {
+                -lim
+            } else {
+                v
+            }
+        };
         let out = Vector3::new(clip(torque.x, l[0]), clip(torque.y, l[1]), clip(torque.z, l[2]));
         (out, out != *torque)
     }
@@ -172,7 +207,22 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
         theta_dot: &Vector3<T>,
         desired: &DesiredSample<T>,
     ) -> Result<StepOutput<T>, StepError> {
-        let ev = self.evaluate_with(&self.parameters, theta, theta_dot, desired)?;
+        // φ̂ is finite by construction (checked on every update and in `set_parameters`),
+        // so only the inputs and the outputs need checking here.
+        self.validate_inputs(theta, theta_dot, desired)?;
+        let adaptive = matches!(self.config.model, ModelKnowledge::Adaptive(_));
+        let ev = evaluate_for(
+            &self.config,
+            &self.subtask,
+            &self.parameters,
+            theta,
+            theta_dot,
+            desired,
+            adaptive,
+        );
+        if !all_finite(ev.torque.iter().copied()) {
+            return Err(StepError::Numerical);
+        }
         let (torque, saturated) = self.saturate(&ev.torque);
         let mut flags = ev.flags;
         flags.saturated = saturated;
@@ -180,14 +230,13 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
             if saturated && a.freeze_when_saturated {
                 flags.adaptation_limited = true;
             } else {
-                let step = a.gamma.component_mul(&ev.regressor_transpose_r) * self.config.sample_period;
-                let mut next = self.parameters + step;
+                let mut next = self.parameters + self.gamma_dt.component_mul(&ev.regressor_transpose_r);
                 if let Some(b) = &a.bounds {
                     let clipped = next.sup(&b.lower).inf(&b.upper);
                     flags.adaptation_limited = clipped != next;
                     next = clipped;
                 }
-                if !next.iter().all(|v| v.finite()) {
+                if !all_finite(next.iter().copied()) {
                     return Err(StepError::Numerical);
                 }
                 self.parameters = next;

@@ -59,7 +59,7 @@ struct NullSpaceInput<T: Real> {
 
 /// Evaluates the controller at measured (θ, θ̇) and desired sample, with parameters `phi`
 /// (φ for the exact-model law, φ̂ for the adaptive one). Inputs must already be validated.
-#[inline]
+#[inline(always)]
 pub fn evaluate<T: Real, S: SubTask<T>>(
     config: &ControllerConfig<T>,
     subtask: &S,
@@ -67,6 +67,20 @@ pub fn evaluate<T: Real, S: SubTask<T>>(
     theta: &Vector3<T>,
     theta_dot: &Vector3<T>,
     desired: &DesiredSample<T>,
+) -> Evaluation<T> {
+    evaluate_for(config, subtask, phi, theta, theta_dot, desired, true)
+}
+
+/// [`evaluate`], with Yᵀr left at zero unless `adaptive` (the exact-model step never uses it).
+#[inline(always)]
+pub(crate) fn evaluate_for<T: Real, S: SubTask<T>>(
+    config: &ControllerConfig<T>,
+    subtask: &S,
+    phi: &ParameterVector<T>,
+    theta: &Vector3<T>,
+    theta_dot: &Vector3<T>,
+    desired: &DesiredSample<T>,
+    adaptive: bool,
 ) -> Evaluation<T> {
     let trig = JointTrig::new(theta);
     let kin = Kinematics::new(&config.geometry, &trig, theta_dot);
@@ -107,7 +121,11 @@ pub fn evaluate<T: Real, S: SubTask<T>>(
 
     Evaluation {
         torque,
-        regressor_transpose_r: y.transpose_times(&r),
+        regressor_transpose_r: if adaptive {
+            y.transpose_times(&r)
+        } else {
+            ParameterVector::zeros()
+        },
         task_error: e,
         filtered_error: r,
         reference_velocity: r_a,
@@ -124,7 +142,7 @@ pub fn evaluate<T: Real, S: SubTask<T>>(
 
 /// h of (23) or of Remark 4, and ḣ, from n = P J_sᵀ (so that ‖J_s P‖² = nᵀn).
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 fn null_space_input<T: Real, S: SubTask<T>>(
     config: &ControllerConfig<T>,
     subtask: &S,

@@ -49,7 +49,7 @@ pub struct PseudoInverse<T: Real> {
 
 impl<T: Real> PseudoInverse<T> {
     /// J⁺ from J and J̇ (eq. 7, damped near singularities).
-    #[inline]
+    #[inline(always)]
     pub fn new(kin: &Kinematics<T>, config: &SingularityConfig<T>) -> Self {
         let j = &kin.jacobian;
         let jd = &kin.jacobian_dot;
@@ -67,7 +67,8 @@ impl<T: Real> PseudoInverse<T> {
         let (damping, damping_rate) = if det < config.det_threshold {
             let det_dot = a_dot * d + a * d_dot - T::lit(2.0) * b * b_dot;
             // det ≥ 0 mathematically; clamp the rounding so the fade stays in [0, 1].
-            let fade = T::one() - det.max(T::zero()) / config.det_threshold;
+            let det_clamped = if det > T::zero() { det } else { T::zero() };
+            let fade = T::one() - det_clamped / config.det_threshold;
             (
                 config.max_damping * fade * fade,
                 -T::lit(2.0) * config.max_damping * fade * det_dot / config.det_threshold,
@@ -91,32 +92,32 @@ impl<T: Real> PseudoInverse<T> {
     }
 
     /// `true` when damped least squares is in use (JJ⁺ ≠ I).
-    #[inline]
+    #[inline(always)]
     pub fn is_damped(&self) -> bool {
         self.damping > T::zero()
     }
 
     /// J⁺ z.
-    #[inline]
+    #[inline(always)]
     pub fn times(&self, z: &Vector2<T>) -> Vector3<T> {
         self.matrix * z
     }
 
     /// d(J⁺)/dt z = J̇ᵀB⁻¹z − J⁺ Ḃ B⁻¹ z (equals P J̇ᵀ(JJᵀ)⁻¹z − J⁺J̇J⁺z when undamped).
-    #[inline]
+    #[inline(always)]
     pub fn derivative_times(&self, kin: &Kinematics<T>, z: &Vector2<T>) -> Vector3<T> {
         let y = self.b_inverse * z;
         kin.jacobian_dot.tr_mul(&y) - self.matrix * (self.b_dot * y)
     }
 
     /// P v = v − J⁺(J v), without forming P.
-    #[inline]
+    #[inline(always)]
     pub fn project(&self, kin: &Kinematics<T>, v: &Vector3<T>) -> Vector3<T> {
         v - self.matrix * (kin.jacobian * v)
     }
 
     /// Ṗ v = −(d(J⁺)/dt (J v) + J⁺ (J̇ v)).
-    #[inline]
+    #[inline(always)]
     pub fn projector_derivative_times(&self, kin: &Kinematics<T>, v: &Vector3<T>) -> Vector3<T> {
         -(self.derivative_times(kin, &(kin.jacobian * v)) + self.matrix * (kin.jacobian_dot * v))
     }

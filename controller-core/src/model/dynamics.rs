@@ -22,19 +22,19 @@ pub enum CoriolisForm {
 }
 
 /// Aₖ w for the shape matrix of the p₁ term: A₁ = [[2,1,0],[1,0,0],[0,0,0]].
-#[inline]
+#[inline(always)]
 pub(crate) fn shape1<T: Real>(w: &Vector3<T>) -> Vector3<T> {
     Vector3::new(w.x + w.x + w.y, w.x, T::zero())
 }
 
 /// A₂ w, A₂ = [[2,1,1],[1,0,0],[1,0,0]] (p₂ term).
-#[inline]
+#[inline(always)]
 pub(crate) fn shape2<T: Real>(w: &Vector3<T>) -> Vector3<T> {
     Vector3::new(w.x + w.x + w.y + w.z, w.x, w.x)
 }
 
 /// A₃ w, A₃ = [[2,2,1],[2,2,1],[1,1,0]] (p₃ term).
-#[inline]
+#[inline(always)]
 pub(crate) fn shape3<T: Real>(w: &Vector3<T>) -> Vector3<T> {
     let a = w.x + w.y;
     Vector3::new(a + a + w.z, a + a + w.z, a)
@@ -42,7 +42,7 @@ pub(crate) fn shape3<T: Real>(w: &Vector3<T>) -> Vector3<T> {
 
 /// Per-term Coriolis vectors Cₖ(θ, θ̇) w for k = 1, 2, 3 (without the factor pₖ), such that
 /// C(θ, θ̇) w = Σ pₖ Cₖ w. Returned together because they share Aₖθ̇.
-#[inline]
+#[inline(always)]
 pub(crate) fn coriolis_terms<T: Real>(
     trig: &JointTrig<T>,
     velocity: &Vector3<T>,
@@ -73,7 +73,7 @@ pub(crate) fn coriolis_terms<T: Real>(
 }
 
 /// M(θ), the corrected inertia matrix (β₃ in M₁₃ and M₂₃; see the notes).
-#[inline]
+#[inline(always)]
 pub fn inertia<T: Real>(params: &DynamicParameters<T>, trig: &JointTrig<T>) -> Matrix3<T> {
     let [b1, b2, b3] = params.beta;
     let [p1, p2, p3] = params.p;
@@ -90,7 +90,7 @@ pub fn inertia<T: Real>(params: &DynamicParameters<T>, trig: &JointTrig<T>) -> M
 }
 
 /// M(θ) w without forming M.
-#[inline]
+#[inline(always)]
 pub fn inertia_times<T: Real>(
     params: &DynamicParameters<T>,
     trig: &JointTrig<T>,
@@ -108,7 +108,7 @@ pub fn inertia_times<T: Real>(
 }
 
 /// C(θ, θ̇) w. Note the regressor (16) needs C r_a, not C θ̇.
-#[inline]
+#[inline(always)]
 pub fn coriolis_times<T: Real>(
     params: &DynamicParameters<T>,
     trig: &JointTrig<T>,
@@ -133,7 +133,7 @@ pub fn coriolis<T: Real>(
 }
 
 /// G(θ) = g·[a₁c₁ + a₂c₁₂ + a₃c₁₂₃, a₂c₁₂ + a₃c₁₂₃, a₃c₁₂₃] (gravity along −Z).
-#[inline]
+#[inline(always)]
 pub fn gravity<T: Real>(
     geometry: &ArmGeometry<T>,
     params: &DynamicParameters<T>,
@@ -147,7 +147,7 @@ pub fn gravity<T: Real>(
 }
 
 /// F_d θ̇ with F_d = diag(f_d1, f_d2, f_d3).
-#[inline]
+#[inline(always)]
 pub fn friction<T: Real>(params: &DynamicParameters<T>, velocity: &Vector3<T>) -> Vector3<T> {
     let [f1, f2, f3] = params.friction;
     Vector3::new(f1 * velocity.x, f2 * velocity.y, f3 * velocity.z)

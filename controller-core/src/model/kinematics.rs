@@ -21,7 +21,7 @@ impl<T: Real> Kinematics<T> {
     ///
     /// With uₖ = lₖ(cos θ₁..ₖ, sin θ₁..ₖ) the link vectors and ωₖ = θ̇₁+…+θ̇ₖ, column i of J
     /// is the perpendicular of Σ_{k≥i} uₖ, and column i of J̇ is −Σ_{k≥i} ωₖ uₖ.
-    #[inline]
+    #[inline(always)]
     pub fn new(geometry: &ArmGeometry<T>, trig: &JointTrig<T>, joint_velocity: &Vector3<T>) -> Self {
         let [l1, l2, l3] = geometry.link_lengths;
         let u1 = Vector2::new(l1 * trig.c1, l1 * trig.s1);

@@ -25,7 +25,7 @@ pub struct Regressor<T: Real> {
 
 impl<T: Real> Regressor<T> {
     /// Y at (θ, θ̇) with reference velocity `r_a` and its exact derivative `r_a_dot`.
-    #[inline]
+    #[inline(always)]
     pub fn new(
         geometry: &ArmGeometry<T>,
         trig: &JointTrig<T>,
@@ -50,7 +50,7 @@ impl<T: Real> Regressor<T> {
     }
 
     /// Y φ (the model torque of eq. 16 for parameters φ).
-    #[inline]
+    #[inline(always)]
     pub fn times(&self, phi: &ParameterVector<T>) -> Vector3<T> {
         let [b1, b2, b3, p1, p2, p3, f1, f2, f3, a1, a2, a3]: [T; PARAMETER_COUNT] = (*phi).into();
         let v = &self.reference_acceleration;
@@ -69,7 +69,7 @@ impl<T: Real> Regressor<T> {
     }
 
     /// Yᵀ r (the direction of the update law 35).
-    #[inline]
+    #[inline(always)]
     pub fn transpose_times(&self, r: &Vector3<T>) -> ParameterVector<T> {
         let v = &self.reference_acceleration;
         let w = &self.velocity;

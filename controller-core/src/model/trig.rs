@@ -36,7 +36,7 @@ pub struct JointTrig<T> {
 
 impl<T: Real> JointTrig<T> {
     /// Evaluates all twelve values at the joint angles `theta`.
-    #[inline]
+    #[inline(always)]
     pub fn new(theta: &Vector3<T>) -> Self {
         let (s1, c1) = theta.x.sin_cos_fast();
         let (s2, c2) = theta.y.sin_cos_fast();

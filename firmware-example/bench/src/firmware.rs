@@ -281,10 +281,7 @@ fn run() -> Result<(), &'static str> {
         // The servo loop: a fresh, warmed-up loop for each of the three runs.
         let s = STATES.get(i).ok_or("state")?;
         let servo_run = |c: &mut Ctx| -> Result<(), &'static str> {
-            c.servo = servo::prepared(s);
-            if c.servo.is_none() {
-                return Err("the servo loop refused to arm or tick at a benchmark state");
-            }
+            c.servo = Some(servo::prepared(s)?);
             Ok(())
         };
         servo_run(&mut c)?;

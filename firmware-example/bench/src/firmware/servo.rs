@@ -126,8 +126,11 @@ fn set_shafts(s: &mut Servo, state: &BenchState, elapsed: f32) {
 
 /// A servo loop homed at `state`'s θ, run for [`WARM_UP_TICKS`] with the joints moving at
 /// its θ̇, and its encoders set for the next (measured) tick.
-pub fn prepared(state: &BenchState) -> Option<Servo> {
-    let config = board::servo_config(RATE_HZ, u32::MAX, ActuationDelay::None);
+pub fn prepared(state: &BenchState) -> Result<Servo, &'static str> {
+    let mut config = board::servo_config(RATE_HZ, u32::MAX, ActuationDelay::None);
+    // The benchmark states start far from the circle (state 4 by design): measure the
+    // tick, not the tracking-error fault.
+    config.max_task_error = 10.0;
     let enc = || As5047::new(FrameSpi::default(), board::encoder());
     let drive = || {
         Motor::new(
@@ -144,16 +147,20 @@ pub fn prepared(state: &BenchState) -> Option<Servo> {
         (enc(), enc(), enc()),
         (drive(), drive(), drive()),
     )
-    .ok()?;
+    .map_err(|_| "servo configuration refused")?;
     set_shafts(&mut s, state, 0.0);
-    s.arm(Some(state.theta.map(|v| v as f32))).ok()?;
+    s.arm(Some(state.theta.map(|v| v as f32)))
+        .map_err(|_| "the servo loop refused to arm")?;
     let dt = 1.0 / RATE_HZ;
     for k in 1..=WARM_UP_TICKS {
         set_shafts(&mut s, state, k as f32 * dt);
-        s.tick().ok()?;
+        if let Err(e) = s.tick() {
+            cortex_m_semihosting::hprintln!("warm-up tick {}: {:?}", k, e);
+            return Err("a warm-up tick of the servo loop failed");
+        }
     }
     set_shafts(&mut s, state, (WARM_UP_TICKS + 1) as f32 * dt);
-    Some(s)
+    Ok(s)
 }
 
 /// The counter the loop's deadline check reads (SysTick as an up-counter; the deadline is
