@@ -65,6 +65,9 @@ enum Command {
         /// monotonic in the rate (bisection assumes it).
         #[arg(long)]
         scan: Option<f64>,
+        /// Apply each τ one servo period late (computational delay).
+        #[arg(long)]
+        delay: bool,
         /// Output folder for stability.json.
         #[arg(long, default_value = "out")]
         out: PathBuf,
@@ -172,8 +175,9 @@ fn dispatch(command: Command) -> Result<(), String> {
             hi,
             tol,
             scan,
+            delay,
             out,
-        } => stability_cmd(&scenario, lo, hi, tol, scan, &out),
+        } => stability_cmd(&scenario, lo, hi, tol, scan, delay, &out),
         Command::Sweep {
             scenario,
             runs,
@@ -405,10 +409,18 @@ fn stability_cmd(
     hi: f64,
     tol: f64,
     scan: Option<f64>,
+    delay: bool,
     out: &std::path::Path,
 ) -> Result<(), String> {
     use controller_core::stability::JointRange;
-    let base = scenario::load(name).map_err(|e| e.to_string())?;
+    let mut base = scenario::load(name).map_err(|e| e.to_string())?;
+    if delay {
+        base = stability::at_rate(&base, 1000.0);
+        if let scenario::SimulationSpec::Sampled { delay_samples, .. } = &mut base.simulation {
+            *delay_samples = 1;
+        }
+        base.name = format!("{name}-delayed");
+    }
     // The continuous-time run tells which part of the joint space the trajectory visits.
     let mut continuous = base.clone();
     continuous.simulation = scenario::SimulationSpec::Continuous {
@@ -479,8 +491,9 @@ fn stability_cmd(
         1e3 / measured
     );
     println!(
-        "predicted (controller_core::stability, no delay, margin 1) at the path's smallest λ_min(M) = {:.5} \
+        "predicted (controller_core::stability, {} delay, margin 1) at the path's smallest λ_min(M) = {:.5} \
          kg·m² (θ2 = {:.3}, θ3 = {:.3} rad): slowest stable rate {:.1} Hz",
+        if delay { "one-sample" } else { "no" },
         lambda_path,
         at[0],
         at[1],
@@ -539,6 +552,11 @@ fn sweep_cmd(name: &str, spec: &host_sim::sweep::SweepSpec, out: &std::path::Pat
     use host_sim::sweep;
     use std::io::Write;
     let base = scenario::load(name).map_err(|e| e.to_string())?;
+    if let Ok(first) = host_sim::sweep::draw(&base, spec, 0) {
+        if let Some(w) = stability::warning(&first) {
+            eprintln!("{w}");
+        }
+    }
     if spec.runs == 0 {
         return Err("--runs must be at least 1".into());
     }

@@ -74,6 +74,10 @@ pub enum SimulationSpec {
         /// Largest RK4 sub-step of the plant inside one servo period, s (default 0.1 ms).
         #[serde(default = "default_substep")]
         max_substep: f64,
+        /// Computational delay in servo periods: 0 applies τₖ at t_k, 1 at t_{k+1}
+        /// (default 0).
+        #[serde(default)]
+        delay_samples: u32,
     },
 }
 
@@ -464,9 +468,19 @@ impl Scenario {
                     ));
                 }
             }
-            SimulationSpec::Sampled { rate_hz, max_substep } => {
+            SimulationSpec::Sampled {
+                rate_hz,
+                max_substep,
+                delay_samples,
+            } => {
                 positive(*rate_hz, "simulation.rate_hz")?;
                 positive(*max_substep, "simulation.max_substep")?;
+                if *delay_samples > 1 {
+                    return Err((
+                        "simulation.delay_samples".into(),
+                        format!("expected 0 or 1 servo periods, got {delay_samples}"),
+                    ));
+                }
             }
         }
         self.plant.resolve().map_err(|m| ("plant".to_string(), m))?;
@@ -746,7 +760,8 @@ mod tests {
             s.simulation,
             SimulationSpec::Sampled {
                 rate_hz: 5000.0,
-                max_substep: 1e-4
+                max_substep: 1e-4,
+                delay_samples: 0
             }
         );
     }
@@ -792,6 +807,10 @@ mod tests {
             "{base}[subtask]\nkind = \"joint_target\"\njoint = 4\ntarget = 1.0\n"
         ));
         assert_eq!(e.field, "subtask.joint");
+        let e = expect_err(&format!(
+            "{base}[simulation]\nmode = \"sampled\"\nrate_hz = 1000.0\ndelay_samples = 2\n"
+        ));
+        assert_eq!(e.field, "simulation.delay_samples");
         let e = expect_err(&format!("{base}[noise]\ntheta_std = 0.001\n"));
         assert_eq!(e.field, "noise");
         let e = expect_err(&format!("{base}[plant]\nbeta = [0.01, 0.01, 0.01]\n"));

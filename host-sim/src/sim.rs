@@ -234,15 +234,17 @@ pub fn run_built(scenario: &Scenario, built: &Built, options: RunOptions) -> Res
             atol,
             options,
         ),
-        SimulationSpec::Sampled { rate_hz, max_substep } => run_sampled(
+        SimulationSpec::Sampled {
+            rate_hz,
+            max_substep,
+            delay_samples,
+        } => run_sampled(
             scenario,
             built,
             controller.clone(),
             recorder,
-            theta0,
-            dtheta0,
-            rate_hz,
-            max_substep,
+            (theta0, dtheta0),
+            (rate_hz, max_substep, delay_samples),
             options,
         ),
     };
@@ -397,13 +399,12 @@ fn run_sampled(
     built: &Built,
     mut controller: Ctrl,
     mut recorder: Recorder<'_>,
-    theta0: Vector3<f64>,
-    dtheta0: Vector3<f64>,
-    rate_hz: f64,
-    max_substep: f64,
+    (theta0, dtheta0): (Vector3<f64>, Vector3<f64>),
+    (rate_hz, max_substep, delay_samples): (f64, f64, u32),
     options: RunOptions,
 ) -> RunResult {
     let plant = built.plant;
+    let mut pending = Vector3::zeros();
     let ts = 1.0 / rate_hz;
     let dt_out = scenario.output_period;
     let n_ticks = (scenario.duration * rate_hz).round() as u64;
@@ -430,7 +431,12 @@ fn run_sampled(
         if k < n_ticks || k == 0 {
             let (mt, mdt) = sensor.measure(&theta, &dtheta);
             match controller.step_at(&mt, &mdt, t_k, &built.trajectory) {
-                Ok(out) => tau = out.torque,
+                Ok(out) if delay_samples == 0 => tau = out.torque,
+                Ok(out) => {
+                    // One period of computational delay: τₖ is applied at t_{k+1}.
+                    tau = pending;
+                    pending = out.torque;
+                }
                 Err(e) => {
                     outcome = Outcome::Failed {
                         t: t_k,
@@ -561,6 +567,7 @@ mod tests {
             x.simulation = SimulationSpec::Sampled {
                 rate_hz: rate,
                 max_substep: 1e-4,
+                delay_samples: 0,
             };
             distance(&final_state(&x), &reference)
         };
@@ -585,6 +592,7 @@ mod tests {
         s.simulation = SimulationSpec::Sampled {
             rate_hz: 1234.0,
             max_substep: 1e-4,
+            delay_samples: 0,
         };
         let r = run(&s, RunOptions::default()).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(r.samples.len(), 21);

@@ -35,11 +35,19 @@ pub struct Probe {
 /// The scenario at a zero-order hold of `rate_hz`.
 pub fn at_rate(base: &Scenario, rate_hz: f64) -> Scenario {
     let mut s = base.clone();
-    let max_substep = match base.simulation {
-        SimulationSpec::Sampled { max_substep, .. } => max_substep,
-        SimulationSpec::Continuous { .. } => 1e-4,
+    let (max_substep, delay_samples) = match base.simulation {
+        SimulationSpec::Sampled {
+            max_substep,
+            delay_samples,
+            ..
+        } => (max_substep, delay_samples),
+        SimulationSpec::Continuous { .. } => (1e-4, 0),
     };
-    s.simulation = SimulationSpec::Sampled { rate_hz, max_substep };
+    s.simulation = SimulationSpec::Sampled {
+        rate_hz,
+        max_substep,
+        delay_samples,
+    };
     s.name = format!("{}-{:.0}hz", base.name, rate_hz);
     s
 }
@@ -108,8 +116,8 @@ pub fn boundary(
     Ok((probes, b))
 }
 
-/// controller-core's prediction for `scenario` (true plant inertia; no actuation delay, as in
-/// the simulator's zero-order hold), over `range`.
+/// controller-core's prediction for `scenario` (true plant inertia; the scenario's actuation
+/// delay, none for continuous time), over `range`.
 pub fn predict(
     scenario: &Scenario,
     rate_hz: f64,
@@ -117,11 +125,15 @@ pub fn predict(
 ) -> Result<SampledDataReport<f64>, String> {
     let s = at_rate(scenario, rate_hz);
     let built = s.build().map_err(|(f, m)| format!("{f}: {m}"))?;
+    let delay = match s.simulation {
+        SimulationSpec::Sampled { delay_samples: 1, .. } => ActuationDelay::OneSample,
+        _ => ActuationDelay::None,
+    };
     Ok(check_sampled_data(
         &built.config,
         &built.plant.params,
         range,
-        ActuationDelay::None,
+        delay,
         1.0,
     ))
 }
@@ -194,6 +206,24 @@ mod tests {
         let slow = probe(&s, 800.0, STABLE_ERROR_M).unwrap_or_else(|e| panic!("{e}"));
         assert!(fast.stable, "{fast:?}");
         assert!(!slow.stable, "{slow:?}");
+    }
+
+    #[test]
+    fn one_sample_of_delay_destabilises_a_rate_that_is_stable_without() {
+        let mut s = load("paper-set2").unwrap_or_else(|e| panic!("{e}"));
+        s.duration = 12.0;
+        let plain = probe(&s, 1500.0, STABLE_ERROR_M).unwrap_or_else(|e| panic!("{e}"));
+        let mut delayed = at_rate(&s, 1500.0);
+        if let SimulationSpec::Sampled { delay_samples, .. } = &mut delayed.simulation {
+            *delay_samples = 1;
+        }
+        let late = probe(&delayed, 1500.0, STABLE_ERROR_M).unwrap_or_else(|e| panic!("{e}"));
+        assert!(plain.stable, "{plain:?}");
+        assert!(!late.stable, "{late:?}");
+        // And the check knows the delay halves the allowed period.
+        let a = predict(&s, 1500.0, &JointRange::full()).unwrap_or_else(|e| panic!("{e}"));
+        let b = predict(&delayed, 1500.0, &JointRange::full()).unwrap_or_else(|e| panic!("{e}"));
+        assert!((a.max_stable_period / b.max_stable_period - 2.0).abs() < 1e-12);
     }
 
     #[test]

@@ -77,6 +77,7 @@ pub fn draw(base: &Scenario, spec: &SweepSpec, index: usize) -> Result<Scenario,
     s.simulation = SimulationSpec::Sampled {
         rate_hz: spec.rate_hz,
         max_substep: 1e-4,
+        delay_samples: 0,
     };
     let d = spec.parameter_spread;
     let factor = |rng: &mut rand::rngs::Xoshiro256PlusPlus| {
