@@ -578,6 +578,20 @@ mod tests {
     }
 
     #[test]
+    fn every_builtin_scenario_runs() {
+        for (name, _) in crate::scenario::BUILTIN {
+            let s = short(name, 0.2);
+            let r = run(&s, RunOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert_eq!(r.outcome, Outcome::Completed, "{name}");
+            assert_eq!(r.samples.len(), 201, "{name}");
+            assert!(
+                r.samples.iter().all(|x| x.tau.iter().all(|t| t.is_finite())),
+                "{name}"
+            );
+        }
+    }
+
+    #[test]
     fn horizontal_runs_adapt_exactly_the_nine_parameters_of_the_paper() {
         let r = run(&short("paper-set2-horizontal", 2.0), RunOptions::default())
             .unwrap_or_else(|e| panic!("{e}"));
