@@ -77,3 +77,32 @@ pub fn model_json(params: &ArmParams, q: [f64; 3], qd: [f64; 3]) -> Result<Value
         }
     }))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn shipped_parameter_files_parse_and_give_the_documented_lumps() {
+        let phys = parse_params(
+            include_str!("../params/paper-physical.toml"),
+            "paper-physical.toml",
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let (_, p) = phys.resolve().unwrap_or_else(|e| panic!("{e}"));
+        // The notes: the paper's masses and mid-point COMs give a = (2.56, 1.188, 0.30) kg·m.
+        for (x, y) in p.gravity_moment.iter().zip([2.56, 1.188, 0.30]) {
+            assert!((x - y).abs() < 1e-12, "{x} vs {y}");
+        }
+        let lumped = parse_params(include_str!("../params/paper-lumped.toml"), "paper-lumped.toml")
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(lumped, crate::plant::ArmParams::paper());
+    }
+
+    #[test]
+    fn triples_are_parsed_strictly() {
+        assert_eq!(parse_triple("0.1, -0.5,1.5", "--q"), Ok([0.1, -0.5, 1.5]));
+        assert!(parse_triple("1,2", "--q").is_err_and(|e| e.contains("three")));
+        assert!(parse_triple("1,2,nan", "--q").is_err_and(|e| e.contains("`nan`")));
+    }
+}
