@@ -19,6 +19,13 @@ pub struct SubTaskValue<T: Real> {
 pub trait SubTask<T: Real> {
     /// y_s, J_s and J̇_s at (θ, θ̇); `trig` holds the sines and cosines of θ.
     fn evaluate(&self, theta: &Vector3<T>, theta_dot: &Vector3<T>, trig: &JointTrig<T>) -> SubTaskValue<T>;
+
+    /// `Some(joint)` if J_s = e_joint and J̇_s = 0 at every state (y_s = θ_joint − const):
+    /// the law then uses columns of J and J̇ instead of products with J_s and J̇_s.
+    #[inline(always)]
+    fn unit_jacobian(&self) -> Option<Joint> {
+        None
+    }
 }
 
 /// A joint of the 3R arm (an enum, so that no index can be out of range).
@@ -43,7 +50,30 @@ impl Joint {
         }
     }
 
+    /// Column i of a 2×3 matrix (J or J̇: what J eᵢ selects).
+    #[inline(always)]
+    pub fn column_of<T: Real>(self, m: &nalgebra::Matrix2x3<T>) -> nalgebra::Vector2<T> {
+        match self {
+            Joint::First => nalgebra::Vector2::new(m.m11, m.m21),
+            Joint::Second => nalgebra::Vector2::new(m.m12, m.m22),
+            Joint::Third => nalgebra::Vector2::new(m.m13, m.m23),
+        }
+    }
+
+    /// v with `delta` added to component i.
+    #[inline(always)]
+    pub fn add_to<T: Real>(self, v: &Vector3<T>, delta: T) -> Vector3<T> {
+        let mut out = *v;
+        match self {
+            Joint::First => out.x += delta,
+            Joint::Second => out.y += delta,
+            Joint::Third => out.z += delta,
+        }
+        out
+    }
+
     /// θᵢ.
+    #[inline(always)]
     pub fn of<T: Real>(self, v: &Vector3<T>) -> T {
         match self {
             Joint::First => v.x,
@@ -70,6 +100,11 @@ impl<T: Real> SubTask<T> for JointTarget<T> {
             jacobian: self.joint.unit(),
             jacobian_dot: Vector3::zeros(),
         }
+    }
+
+    #[inline(always)]
+    fn unit_jacobian(&self) -> Option<Joint> {
+        Some(self.joint)
     }
 }
 
@@ -152,6 +187,15 @@ impl<T: Real> SubTask<T> for AnySubTask<T> {
             AnySubTask::JointTarget(s) => s.evaluate(theta, theta_dot, trig),
             AnySubTask::ToolOrientation(s) => s.evaluate(theta, theta_dot, trig),
             AnySubTask::JointLimitBand(s) => s.evaluate(theta, theta_dot, trig),
+        }
+    }
+
+    #[inline(always)]
+    fn unit_jacobian(&self) -> Option<Joint> {
+        match self {
+            AnySubTask::JointTarget(s) => s.unit_jacobian(),
+            AnySubTask::ToolOrientation(s) => s.unit_jacobian(),
+            AnySubTask::JointLimitBand(s) => s.unit_jacobian(),
         }
     }
 }

@@ -7,7 +7,7 @@ use crate::model::params::ParameterVector;
 use crate::model::regressor::Regressor;
 use crate::model::trig::JointTrig;
 use crate::scalar::Real;
-use crate::subtask::SubTask;
+use crate::subtask::{Joint, SubTask};
 use crate::trajectory::DesiredSample;
 use nalgebra::{Vector2, Vector3};
 
@@ -54,6 +54,8 @@ struct NullSpaceInput<T: Real> {
     h_dot: Vector3<T>,
     subtask_value: T,
     subtask_jacobian: Vector3<T>,
+    /// `Some(i)` if J_s = eᵢ (see [`SubTask::unit_jacobian`]).
+    unit_jacobian: Option<Joint>,
     degenerate: bool,
 }
 
@@ -93,7 +95,7 @@ pub(crate) fn evaluate_for<T: Real, S: SubTask<T>>(
     let u = desired.velocity + alpha.component_mul(&e);
     let u_dot = desired.acceleration + alpha.component_mul(&e_dot);
     let pinv_u = pinv.times(&u);
-    let d_pinv_u = pinv.derivative_times(&kin, &u) + pinv.times(&u_dot);
+    let d_pinv_u = pinv.rate_times(&kin, &u, &u_dot);
 
     let ns = null_space_input(
         config, subtask, &kin, &pinv, theta, theta_dot, &trig, &pinv_u, &d_pinv_u,
@@ -116,7 +118,10 @@ pub(crate) fn evaluate_for<T: Real, S: SubTask<T>>(
     let k_r = Vector3::new(config.gains.k_r[0], config.gains.k_r[1], config.gains.k_r[2]);
     let mut torque = y.times(phi) + k_r.component_mul(&r) + kin.jacobian.tr_mul(&e);
     if config.null_space == NullSpaceLaw::Asymptotic {
-        torque -= ns.subtask_jacobian * ns.subtask_value;
+        torque = match ns.unit_jacobian {
+            Some(joint) => joint.add_to(&torque, -ns.subtask_value),
+            None => torque - ns.subtask_jacobian * ns.subtask_value,
+        };
     }
 
     Evaluation {
@@ -160,15 +165,44 @@ fn null_space_input<T: Real, S: SubTask<T>>(
             h_dot: Vector3::zeros(),
             subtask_value: T::zero(),
             subtask_jacobian: Vector3::zeros(),
+            unit_jacobian: None,
             degenerate: false,
         };
     }
     let st = subtask.evaluate(theta, theta_dot, trig);
     let js = &st.jacobian;
     let ys = st.value;
-    let ys_dot = js.dot(theta_dot); // (20)
-    let n = pinv.project(kin, js);
-    let n_dot = pinv.projector_derivative_times(kin, js) + pinv.project(kin, &st.jacobian_dot);
+    // n = P J_sᵀ and ṅ; ẏ_s (20); J_s J⁺u, J̇_s J⁺u and J_s d(J⁺u)/dt for s and ṡ below.
+    let (n, n_dot, ys_dot, js_pinv_u, js_dot_pinv_u, js_d_pinv_u) = match subtask.unit_jacobian() {
+        // J_s = eᵢ, J̇_s = 0: J J_sᵀ is a column of J, Ṗ eᵢ = −d(J⁺ J eᵢ)/dt + J⁺J̇ eᵢ … see
+        // `rate_times`; every product with J_s is a component.
+        Some(joint) => {
+            let jv = joint.column_of(&kin.jacobian);
+            let jv_dot = joint.column_of(&kin.jacobian_dot);
+            let n = joint.add_to(&-(pinv.matrix * jv), T::one());
+            let n_dot = -pinv.rate_times(kin, &jv, &jv_dot);
+            (
+                n,
+                n_dot,
+                joint.of(theta_dot),
+                joint.of(pinv_u),
+                T::zero(),
+                joint.of(d_pinv_u),
+            )
+        }
+        None => {
+            let n = pinv.project(kin, js);
+            let n_dot = pinv.projector_derivative_times(kin, js) + pinv.project(kin, &st.jacobian_dot);
+            (
+                n,
+                n_dot,
+                js.dot(theta_dot),
+                js.dot(pinv_u),
+                st.jacobian_dot.dot(pinv_u),
+                js.dot(d_pinv_u),
+            )
+        }
+    };
     let nn = n.norm_squared();
     let eps = config.subtask_threshold;
     let degenerate = nn < eps;
@@ -178,8 +212,8 @@ fn null_space_input<T: Real, S: SubTask<T>>(
         _ => {
             // s = k_s y_s + J_s J⁺(ẋ_d + αe); h = −n s / D with D = ‖n‖² (+ a fade-out term
             // δ = ε_s (1 − ‖n‖²/ε_s)² below ε_s, so D ≥ 3ε_s/4 there and h → 0 smoothly).
-            let s = k_s * ys + js.dot(pinv_u);
-            let s_dot = k_s * ys_dot + st.jacobian_dot.dot(pinv_u) + js.dot(d_pinv_u);
+            let s = k_s * ys + js_pinv_u;
+            let s_dot = k_s * ys_dot + js_dot_pinv_u + js_d_pinv_u;
             let nn_dot = T::lit(2.0) * n.dot(&n_dot);
             let (d, d_dot) = if degenerate {
                 let fade = T::one() - nn / eps;
@@ -198,6 +232,61 @@ fn null_space_input<T: Real, S: SubTask<T>>(
         h_dot,
         subtask_value: ys,
         subtask_jacobian: *js,
+        unit_jacobian: subtask.unit_jacobian(),
         degenerate,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::subtask::{JointTarget, SubTaskValue};
+    use crate::trajectory::{Circle, Trajectory};
+
+    /// The same sub-task without the J_s = eᵢ shortcut.
+    struct Generic(JointTarget<f64>);
+
+    impl SubTask<f64> for Generic {
+        fn evaluate(
+            &self,
+            theta: &Vector3<f64>,
+            theta_dot: &Vector3<f64>,
+            trig: &JointTrig<f64>,
+        ) -> SubTaskValue<f64> {
+            self.0.evaluate(theta, theta_dot, trig)
+        }
+    }
+
+    #[test]
+    fn unit_jacobian_shortcut_equals_the_general_products() {
+        let mut config = ControllerConfig::<f64>::paper_adaptive(1e-4);
+        let phi = crate::DynamicParameters::paper().to_vector();
+        let circle = Circle::paper();
+        for law in [NullSpaceLaw::Asymptotic, NullSpaceLaw::Remark4] {
+            config.null_space = law;
+            for (k, joint) in [Joint::First, Joint::Second, Joint::Third]
+                .into_iter()
+                .enumerate()
+            {
+                let fast = JointTarget { joint, target: 0.7 };
+                for i in 0..50 {
+                    let a = i as f64 * 0.37 + k as f64;
+                    let theta =
+                        Vector3::new(a.sin(), 0.2 + 1.3 * (1.7 * a).cos().abs(), 0.9 * (0.3 * a).cos());
+                    let theta_dot = Vector3::new((2.1 * a).cos(), -(0.7 * a).sin(), 0.4 * a.cos());
+                    let d = circle.sample(0.1 * i as f64);
+                    let e1 = evaluate(&config, &fast, &phi, &theta, &theta_dot, &d);
+                    let e2 = evaluate(&config, &Generic(fast), &phi, &theta, &theta_dot, &d);
+                    let scale = 1.0 + e2.torque.amax();
+                    assert!(
+                        (e1.torque - e2.torque).amax() < 1e-10 * scale,
+                        "{law:?} {joint:?} {i}"
+                    );
+                    assert!((e1.reference_acceleration - e2.reference_acceleration).amax() < 1e-9 * scale);
+                    assert!((e1.regressor_transpose_r - e2.regressor_transpose_r).amax() < 1e-9 * scale);
+                    assert_eq!(e1.flags, e2.flags);
+                }
+            }
+        }
     }
 }

@@ -110,6 +110,14 @@ impl<T: Real> PseudoInverse<T> {
         kin.jacobian_dot.tr_mul(&y) - self.matrix * (self.b_dot * y)
     }
 
+    /// d(J⁺z)/dt = d(J⁺)/dt z + J⁺ż = J̇ᵀB⁻¹z + J⁺(ż − Ḃ B⁻¹z): one product with J⁺
+    /// instead of two.
+    #[inline(always)]
+    pub fn rate_times(&self, kin: &Kinematics<T>, z: &Vector2<T>, z_dot: &Vector2<T>) -> Vector3<T> {
+        let y = self.b_inverse * z;
+        kin.jacobian_dot.tr_mul(&y) + self.matrix * (z_dot - self.b_dot * y)
+    }
+
     /// P v = v − J⁺(J v), without forming P.
     #[inline(always)]
     pub fn project(&self, kin: &Kinematics<T>, v: &Vector3<T>) -> Vector3<T> {

@@ -41,7 +41,15 @@ pub(crate) fn shape3<T: Real>(w: &Vector3<T>) -> Vector3<T> {
 }
 
 /// Per-term Coriolis vectors Cₖ(θ, θ̇) w for k = 1, 2, 3 (without the factor pₖ), such that
-/// C(θ, θ̇) w = Σ pₖ Cₖ w. Returned together because they share Aₖθ̇.
+/// C(θ, θ̇) w = Σ pₖ Cₖ w.
+///
+/// Expanding −½ sₖ [(dₖ·θ̇) Aₖw + (dₖ·w) Aₖθ̇ − (θ̇ᵀAₖw) dₖ] for the three shape matrices
+/// (most terms cancel) gives, with ω = θ̇:
+/// C₁w = s₂ (−(ω₂w₁ + (ω₁+ω₂)w₂), ω₁w₁, 0),
+/// C₂w = s₂₃ (−((ω₂+ω₃)w₁ + (ω₁+ω₂+ω₃)(w₂+w₃)), ω₁w₁, ω₁w₁),
+/// C₃w = s₃ (−(ω₃(w₁+w₂) + (ω₁+ω₂+ω₃)w₃), same, (ω₁+ω₂)(w₁+w₂)) —
+/// about 20 flops for all three instead of the 60 of the matrix form (structural zeros
+/// cannot be folded away by the compiler, so they are not written).
 #[inline(always)]
 pub(crate) fn coriolis_terms<T: Real>(
     trig: &JointTrig<T>,
@@ -49,27 +57,36 @@ pub(crate) fn coriolis_terms<T: Real>(
     w: &Vector3<T>,
     form: CoriolisForm,
 ) -> [Vector3<T>; 3] {
-    let half = T::lit(0.5);
-    // term 1: q = θ₂, d = e₂
-    let a1v = shape1(velocity);
-    let a1w = shape1(w);
-    let t1 = (a1w * velocity.y + a1v * w.y - Vector3::new(T::zero(), velocity.dot(&a1w), T::zero()))
-        * (-half * trig.s2);
-    // term 2: q = θ₂+θ₃, d = e₂+e₃
-    let a2v = shape2(velocity);
-    let a2w = shape2(w);
-    let q = velocity.dot(&a2w);
-    let t2 = (a2w * (velocity.y + velocity.z) + a2v * (w.y + w.z) - Vector3::new(T::zero(), q, q))
-        * (-half * trig.s23);
-    // term 3: q = θ₃, d = e₃
-    let a3v = shape3(velocity);
-    let a3w = shape3(w);
-    let mut t3 = (a3w * velocity.z + a3v * w.z - Vector3::new(T::zero(), T::zero(), velocity.dot(&a3w)))
-        * (-half * trig.s3);
+    let [c1, c2, c3] = coriolis_components(trig, velocity, w);
+    let t1 = Vector3::new(c1[0], c1[1], T::zero());
+    let t2 = Vector3::new(c2[0], c2[1], c2[1]);
+    let mut t3 = Vector3::new(c3[0], c3[0], c3[1]);
     if form == CoriolisForm::Paper {
         t3 += velocity.cross(w) * trig.s3;
     }
     [t1, t2, t3]
+}
+
+/// The two distinct components of each Cₖw of [`coriolis_terms`] (Christoffel form):
+/// C₁w = (a, b, 0), C₂w = (a, b, b), C₃w = (a, a, b).
+#[inline(always)]
+pub(crate) fn coriolis_components<T: Real>(
+    trig: &JointTrig<T>,
+    velocity: &Vector3<T>,
+    w: &Vector3<T>,
+) -> [[T; 2]; 3] {
+    let (o1, o2, o3) = (velocity.x, velocity.y, velocity.z);
+    let o12 = o1 + o2;
+    let o23 = o2 + o3;
+    let o123 = o12 + o3;
+    let w12 = w.x + w.y;
+    let w23 = w.y + w.z;
+    let o1w1 = o1 * w.x;
+    [
+        [-(o2 * w.x + o12 * w.y) * trig.s2, o1w1 * trig.s2],
+        [-(o23 * w.x + o123 * w23) * trig.s23, o1w1 * trig.s23],
+        [-(o3 * w12 + o123 * w.z) * trig.s3, o12 * w12 * trig.s3],
+    ]
 }
 
 /// M(θ), the corrected inertia matrix (β₃ in M₁₃ and M₂₃; see the notes).
