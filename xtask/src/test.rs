@@ -38,7 +38,7 @@ pub fn run_all() -> Result<(), String> {
     ]))?;
     // Unit, integration, property, fuzz and soak tests, and the doc tests (the README's
     // example included, through the `integration-tests` crate).
-    sh(cargo().args(["test", "--workspace", "--release"]))?;
+    sh(cargo().args(["test", "--workspace", "--profile", "ci"]))?;
     crate::qemu::check_in_test()?;
     crate::bench::check_in_test()?;
     Ok(())
