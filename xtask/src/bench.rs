@@ -29,11 +29,16 @@ const MACHINES: [(&str, &str, &str); 2] = [
 ];
 
 /// Function key, firmware symbol, what it measures. Every key must be in the JSON.
-const FUNCTIONS: [(&str, &str, &str); 11] = [
+const FUNCTIONS: [(&str, &str, &str); 12] = [
     (
         "joint_trig",
         "bench_joint_trig",
         "sin/cos of the three joint angles (`JointTrig::new`)",
+    ),
+    (
+        "joint_trig_libm",
+        "bench_joint_trig_libm",
+        "the same with the `libm` crate's `sinf`/`cosf` (lever comparison)",
     ),
     (
         "kinematics",

@@ -83,6 +83,35 @@ bench_fn!(
 );
 
 bench_fn!(
+    /// The same twelve values with the `libm` crate's `sinf`/`cosf` (the lever the core's
+    /// own single-precision kernel replaces).
+    bench_joint_trig_libm, |c| {
+        let t = black_box(&c.theta);
+        let (s1, c1) = (libm::sinf(t.x), libm::cosf(t.x));
+        let (s2, c2) = (libm::sinf(t.y), libm::cosf(t.y));
+        let (s3, c3) = (libm::sinf(t.z), libm::cosf(t.z));
+        let s12 = s1 * c2 + c1 * s2;
+        let c12 = c1 * c2 - s1 * s2;
+        let s23 = s2 * c3 + c2 * s3;
+        let c23 = c2 * c3 - s2 * s3;
+        c.trig = black_box(JointTrig {
+            s1,
+            c1,
+            s2,
+            c2,
+            s3,
+            c3,
+            s12,
+            c12,
+            s23,
+            c23,
+            s123: s12 * c3 + c12 * s3,
+            c123: c12 * c3 - s12 * s3,
+        });
+    }
+);
+
+bench_fn!(
     /// x, J and J̇.
     bench_kinematics, |c| {
         c.kin = black_box(Kinematics::new(&c.config.geometry, black_box(&c.trig), black_box(&c.theta_dot)));
@@ -167,8 +196,9 @@ bench_fn!(
 );
 
 /// Measured functions: report key and entry point.
-const BENCHES: [(&str, Bench); 10] = [
+const BENCHES: [(&str, Bench); 11] = [
     ("joint_trig", bench_joint_trig),
+    ("joint_trig_libm", bench_joint_trig_libm),
     ("kinematics", bench_kinematics),
     ("pseudo_inverse", bench_pseudo_inverse),
     (
