@@ -4,7 +4,7 @@
 
 use crate::as5047::EncoderConfig;
 use crate::motor::MotorConfig;
-use crate::servo::{ServoConfig, StabilityGate};
+use crate::servo::{ServoConfig, StabilityGate, StallCheck};
 use controller_core::stability::{ActuationDelay, JointRange};
 use controller_core::{ControllerConfig, DynamicParameters};
 
@@ -57,5 +57,14 @@ pub fn servo_config(rate_hz: f32, deadline: u32, delay: ActuationDelay) -> Servo
         deadline,
         // The paper's start is 4.4 cm off the circle; 10 cm means the arm is not following.
         max_task_error: 0.10,
+        // Twice the drive's no-load speed V/(k_e N) = 8 rad/s: 1.6 mrad (125 encoder
+        // counts) per 10 kHz tick; encoder noise is a few counts.
+        max_joint_speed: 2.0 * m.bus_voltage / (m.torque_constant * m.gear_ratio),
+        // At the torque limit and slower than 0.1 rad/s for 100 ms: blocked or a stuck
+        // encoder (the circle never saturates the drives after its start).
+        stall: Some(StallCheck {
+            speed: 0.1,
+            ticks: (0.1 * rate_hz) as u32,
+        }),
     }
 }

@@ -42,6 +42,9 @@ pub enum SampleError {
     Parity,
     /// The sensor raised its error flag (ERRFL value).
     Sensor(u16),
+    /// A valid frame whose angle is further from the last good one than the joint can move
+    /// in the time between them (`ServoConfig::max_joint_speed`): a corrupt value.
+    Implausible,
 }
 
 /// A latched fault: outputs are in the safe state (zero torque, drivers disabled) until the
@@ -76,12 +79,19 @@ pub enum Fault {
         /// |e| at the trip, µm.
         error_um: u32,
     },
+    /// Joint `joint`'s torque stayed at its limit while its measured speed stayed below
+    /// `StallCheck::speed` for `StallCheck::ticks` ticks: the joint is blocked or its encoder
+    /// is stuck (the drive pushes, the angle does not move).
+    Stalled {
+        /// Joint index 0..=2.
+        joint: u8,
+    },
 }
 
 impl Fault {
     /// A stable numeric code for logs, a status register or a host protocol:
     /// `0x01jj` encoder lost on joint jj, `0x0200` deadline, `0x03nn` controller, `0x04jj` motor,
-    /// `0x0500` tracking error.
+    /// `0x0500` tracking error, `0x06jj` stalled on joint jj.
     pub fn code(&self) -> u16 {
         match self {
             Fault::EncoderLost { joint, .. } => 0x0100 | u16::from(*joint),
@@ -96,6 +106,7 @@ impl Fault {
             }
             Fault::MotorOutput { joint } => 0x0400 | u16::from(*joint),
             Fault::TrackingError { .. } => 0x0500,
+            Fault::Stalled { joint } => 0x0600 | u16::from(*joint),
         }
     }
 }
@@ -113,6 +124,7 @@ impl core::fmt::Display for Fault {
             Fault::Controller(e) => write!(f, "controller: {e}"),
             Fault::MotorOutput { joint } => write!(f, "motor output {joint} failed"),
             Fault::TrackingError { error_um } => write!(f, "tracking error {error_um} µm over the limit"),
+            Fault::Stalled { joint } => write!(f, "joint {joint} stalled at its torque limit"),
         }
     }
 }
@@ -131,7 +143,8 @@ pub enum ConfigureError {
     Motor(u8),
     /// The velocity observer cannot run at this bandwidth and rate.
     Velocity(crate::velocity::VelocityError),
-    /// `max_consecutive_bad_frames` must be ≥ 1, the deadline ≥ 1 count, `max_task_error` > 0.
+    /// `max_consecutive_bad_frames` must be ≥ 1, the deadline ≥ 1 count, `max_task_error` and
+    /// `max_joint_speed` > 0, a stall check's speed ≥ 0 and ticks ≥ 1.
     Limits,
 }
 

@@ -38,7 +38,8 @@ pub use as5047::{As5047, EncoderConfig, ReadMode};
 pub use fault::{ArmError, ConfigureError, Fault, SampleError, SpiFault};
 pub use motor::{Motor, MotorCommand, MotorConfig};
 pub use servo::{
-    Counters, Encoders, Inactive, Motors, ServoConfig, ServoLoop, StabilityGate, State, TickReport,
+    Counters, Encoders, Inactive, Motors, ServoConfig, ServoLoop, StabilityGate, StallCheck, State,
+    TickReport,
 };
 pub use timing::TaskTimer;
 pub use velocity::TrackingObserver;

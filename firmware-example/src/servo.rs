@@ -109,6 +109,16 @@ pub struct StabilityGate {
     pub margin: f32,
 }
 
+/// The stall check: a joint whose torque sits at its limit while it does not move.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct StallCheck {
+    /// |θ̇| (estimated) below this counts as not moving, rad/s (≥ 0).
+    pub speed: f32,
+    /// This many ticks in a row at the limit and not moving latch [`Fault::Stalled`] (≥ 1).
+    pub ticks: u32,
+}
+
 /// Everything the servo loop needs besides the hardware; one source of truth per number.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ServoConfig {
@@ -125,6 +135,13 @@ pub struct ServoConfig {
     /// |x_d − x| above this (m, > 0; `f32::INFINITY` disables) latches
     /// [`Fault::TrackingError`].
     pub max_task_error: f32,
+    /// The fastest a joint can really move, rad/s (> 0; `f32::INFINITY` disables): a valid
+    /// frame whose angle is further than this × the time since the last good sample from it
+    /// is dropped as [`SampleError::Implausible`], like a bad frame.
+    pub max_joint_speed: f32,
+    /// Latch [`Fault::Stalled`] when a joint's torque sits at its limit while it does not
+    /// move (`None` disables).
+    pub stall: Option<StallCheck>,
 }
 
 /// Where the loop is.
@@ -194,6 +211,7 @@ pub struct ServoLoop<E, M, S, R> {
     observers: [TrackingObserver; 3],
     angles: [f32; 3],
     bad_frames: [u8; 3],
+    stall_ticks: [u32; 3],
     state: State,
     ticks: u32,
     timer: TaskTimer,
@@ -213,7 +231,16 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
         let observer = TrackingObserver::new(config.velocity_bandwidth, config.controller.sample_period)
             .map_err(ConfigureError::Velocity)?;
         let error_limit_ok = config.max_task_error > 0.0 && !config.max_task_error.is_nan();
-        if config.max_consecutive_bad_frames == 0 || config.deadline == 0 || !error_limit_ok {
+        let speed_limit_ok = config.max_joint_speed > 0.0 && !config.max_joint_speed.is_nan();
+        let stall_ok = config
+            .stall
+            .is_none_or(|s| s.speed >= 0.0 && s.speed.is_finite() && s.ticks >= 1);
+        if config.max_consecutive_bad_frames == 0
+            || config.deadline == 0
+            || !error_limit_ok
+            || !speed_limit_ok
+            || !stall_ok
+        {
             return Err(ConfigureError::Limits);
         }
         let _ = motors.disable();
@@ -226,6 +253,7 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
             observers: [observer; 3],
             angles: [0.0; 3],
             bad_frames: [0; 3],
+            stall_ticks: [0; 3],
             state: State::Disarmed,
             ticks: 0,
             timer: TaskTimer::default(),
@@ -283,6 +311,7 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
             return Err(ArmError::Motor(j));
         }
         self.bad_frames = [0; 3];
+        self.stall_ticks = [0; 3];
         self.ticks = 0;
         self.state = State::Armed;
         Ok(report)
@@ -405,6 +434,32 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
         }
     }
 
+    /// Counts, per joint, the ticks in a row with |τ| at its limit and |θ̇| below the stall
+    /// speed; the first joint whose count reaches the limit.
+    fn stalled(&mut self, torque: &Vector3<f32>, theta_dot: &Vector3<f32>) -> Option<u8> {
+        let check = self.config.stall?;
+        let limits = self.config.controller.torque_limit;
+        let mut hit = None;
+        for (j, ((count, limit), (t, w))) in self
+            .stall_ticks
+            .iter_mut()
+            .zip(limits)
+            .zip(torque.iter().zip(theta_dot.iter()))
+            .enumerate()
+        {
+            // τ is clipped to exactly its limit; the factor only absorbs rounding.
+            if t.abs() >= 0.999 * limit && w.abs() < check.speed {
+                *count = count.saturating_add(1);
+                if *count >= check.ticks && hit.is_none() {
+                    hit = Some(j as u8);
+                }
+            } else {
+                *count = 0;
+            }
+        }
+        hit
+    }
+
     /// One servo period: sample, estimate, step, write the outputs.
     pub fn tick(&mut self) -> Result<TickReport, Inactive> {
         if self.state != State::Armed {
@@ -412,6 +467,7 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
         }
         let mut dropped = 0u8;
         let mut theta_dot = [0.0f32; 3];
+        let max_step = self.config.max_joint_speed * self.config.controller.sample_period;
         for joint in 0..3usize {
             let sample = self.encoders.read(joint);
             let (Some(angle), Some(obs), Some(bad), Some(rate)) = (
@@ -421,6 +477,14 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
                 theta_dot.get_mut(joint),
             ) else {
                 continue;
+            };
+            // A valid frame is still wrong if the joint cannot have got there since the
+            // last good sample (a corrupt value with good parity): drop it like a bad one.
+            let sample = match sample {
+                Ok(a) if (a - *angle).abs() > max_step * f32::from(bad.saturating_add(1)) => {
+                    Err(SampleError::Implausible)
+                }
+                s => s,
             };
             match sample {
                 Ok(a) => {
@@ -460,6 +524,10 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
             self.trip(Fault::TrackingError {
                 error_um: (error * 1e6) as u32,
             });
+            return Err(self.inactive());
+        }
+        if let Some(joint) = self.stalled(&out.torque, &theta_dot) {
+            self.trip(Fault::Stalled { joint });
             return Err(self.inactive());
         }
         let commands = match self.motors.apply(&out.torque, &theta_dot) {

@@ -39,6 +39,28 @@ impl<T: Real> Plant<T> {
         }
     }
 
+    /// Adds a point mass `mass` (kg) at the tip of link 3 (a payload picked up): link 3's
+    /// mass, first and second moments about joint 3 grow by m, m·l₃, m·l₃², so the lumps
+    /// that contain them grow linearly (the map of `PhysicalParameters::to_lumped`):
+    /// β₁ += m(l₁²+l₂²+l₃²), β₂ += m(l₂²+l₃²), β₃ += m l₃², p₁ += m l₁l₂, p₂ += m l₁l₃,
+    /// p₃ += m l₂l₃, a₁ += m l₁, a₂ += m l₂, a₃ += m l₃.
+    pub fn add_tip_mass(&mut self, mass: T) {
+        let [l1, l2, l3] = self.geometry.link_lengths;
+        let p = &mut self.params;
+        let [b1, b2, b3] = &mut p.beta;
+        *b1 += mass * (l1 * l1 + l2 * l2 + l3 * l3);
+        *b2 += mass * (l2 * l2 + l3 * l3);
+        *b3 += mass * l3 * l3;
+        let [p1, p2, p3] = &mut p.p;
+        *p1 += mass * l1 * l2;
+        *p2 += mass * l1 * l3;
+        *p3 += mass * l2 * l3;
+        let [a1, a2, a3] = &mut p.gravity_moment;
+        *a1 += mass * l1;
+        *a2 += mass * l2;
+        *a3 += mass * l3;
+    }
+
     fn accel(&self, theta: &Vector3<T>, theta_dot: &Vector3<T>, torque: &Vector3<T>) -> Option<Vector3<T>> {
         let trig = JointTrig::new(theta);
         forward_dynamics(&self.geometry, &self.params, &trig, theta_dot, torque)
@@ -111,10 +133,18 @@ pub struct Injection {
     pub error_flag: u32,
     /// Fail this many transactions at the bus level.
     pub spi_errors: u32,
+    /// Add [`Self::corrupt_offset`] counts to this many angle answers: a wrong angle in a
+    /// frame with valid parity and no error flag (a glitch the driver cannot see).
+    pub corrupt: u32,
+    /// The counts a corrupt answer is off by.
+    pub corrupt_offset: i16,
+    /// While set, every angle answer repeats the count of the moment it was set (valid
+    /// frames, frozen angle: a magnet slipped on its shaft, a sensor stuck).
+    pub stuck: bool,
 }
 
 /// A fake AS5047P: answers each command in the next frame with the quantised angle of a
-/// shaft whose angle the simulation sets.
+/// shaft whose angle the simulation sets, plus optional uniform noise of a few counts.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SimEncoder {
     shaft: f32,
@@ -124,12 +154,64 @@ pub struct SimEncoder {
     pub inject: Injection,
     /// Frames clocked.
     pub frames: u32,
+    /// Each angle answer is off by a uniform integer in −n..=n counts (0: none).
+    pub noise_counts: u16,
+    noise_state: u32,
+    stuck_at: Option<u16>,
 }
 
 impl SimEncoder {
     /// A sensor at shaft angle 0.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// Adds uniform noise of ±`counts` to every angle answer, from a generator seeded with
+    /// `seed` (the same seed gives the same noise).
+    pub fn with_noise(mut self, counts: u16, seed: u32) -> Self {
+        self.noise_counts = counts;
+        self.noise_state = seed;
+        self
+    }
+
+    /// The next noise sample, −n..=n counts (xorshift32).
+    fn noise(&mut self) -> i32 {
+        if self.noise_counts == 0 {
+            return 0;
+        }
+        let mut x = if self.noise_state == 0 {
+            0x9E37_79B9
+        } else {
+            self.noise_state
+        };
+        x ^= x << 13;
+        x ^= x >> 17;
+        x ^= x << 5;
+        self.noise_state = x;
+        let span = 2 * u32::from(self.noise_counts) + 1;
+        (x % span) as i32 - i32::from(self.noise_counts)
+    }
+
+    /// The count an angle answer carries now: quantised angle, noise, injected corruption.
+    fn answer_counts(&mut self) -> u16 {
+        let true_counts = match (self.inject.stuck, self.stuck_at) {
+            (true, Some(c)) => c,
+            (true, None) => {
+                let c = self.counts();
+                self.stuck_at = Some(c);
+                c
+            }
+            (false, _) => {
+                self.stuck_at = None;
+                self.counts()
+            }
+        };
+        let mut c = i32::from(true_counts) + self.noise();
+        if self.inject.corrupt > 0 {
+            self.inject.corrupt -= 1;
+            c += i32::from(self.inject.corrupt_offset);
+        }
+        c.rem_euclid(COUNTS_PER_TURN) as u16
     }
 
     /// Sets the shaft angle (rad, any value; the sensor sees it modulo one turn).
@@ -158,7 +240,8 @@ impl SimEncoder {
                 self.inject.error_flag -= 1;
                 self.error_register |= 1 << 1; // INVCOMM as a stand-in
             }
-            let mut answer = answer_frame(self.counts(), flag);
+            let counts = self.answer_counts();
+            let mut answer = answer_frame(counts, flag);
             if self.inject.bad_parity > 0 {
                 self.inject.bad_parity -= 1;
                 answer ^= 1;
@@ -354,5 +437,48 @@ impl<T: Real> Rig<T> {
                 joint_torque(c2, v2, w.z),
             )
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use controller_core::PhysicalParameters;
+
+    #[test]
+    fn a_tip_mass_changes_the_lumps_as_the_physical_map_says() {
+        // The paper's masses with mid-point centres of mass and slender-rod inertias.
+        let l = [0.4, 0.36, 0.30];
+        let m = [3.6, 2.6, 2.0];
+        let body = PhysicalParameters::<f64> {
+            mass: m,
+            com_distance: l.map(|x| x / 2.0),
+            com_inertia: [0, 1, 2].map(|i| m[i] * l[i] * l[i] / 12.0),
+            length: l,
+            gravity: 9.81,
+        };
+        // The payload merged into link 3: new mass, centre of mass and inertia about it.
+        let payload = 1.5;
+        let mut with = body;
+        let m3 = m[2] + payload;
+        let c3 = (m[2] * body.com_distance[2] + payload * l[2]) / m3;
+        with.mass[2] = m3;
+        with.com_distance[2] = c3;
+        with.com_inertia[2] =
+            body.com_inertia[2] + m[2] * (body.com_distance[2] - c3).powi(2) + payload * (l[2] - c3).powi(2);
+        let friction = [5.3, 2.4, 1.1];
+        let (geometry, params) = body.to_lumped(friction);
+        let (_, expected) = with.to_lumped(friction);
+        let mut plant = Plant {
+            geometry,
+            params,
+            theta: Vector3::zeros(),
+            theta_dot: Vector3::zeros(),
+        };
+        plant.add_tip_mass(payload);
+        let got = plant.params.to_vector();
+        let want = expected.to_vector();
+        assert!((got - want).amax() < 1e-12, "{got:?} vs {want:?}");
+        assert!((got - params.to_vector()).amax() > 0.1);
     }
 }
