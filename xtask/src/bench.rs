@@ -29,7 +29,7 @@ const MACHINES: [(&str, &str, &str); 2] = [
 ];
 
 /// Function key, firmware symbol, what it measures. Every key must be in the JSON.
-const FUNCTIONS: [(&str, &str, &str); 12] = [
+const FUNCTIONS: [(&str, &str, &str); 17] = [
     (
         "joint_trig",
         "bench_joint_trig",
@@ -91,6 +91,31 @@ const FUNCTIONS: [(&str, &str, &str); 12] = [
         "firmware-example's whole servo-loop iteration (`ServoLoop::tick_timed`: 3 AS5047P reads, \
          observers, trajectory, step, 3 motor outputs) over in-memory SPI/PWM/pins, 10 kHz",
     ),
+    (
+        "emk_step_damped",
+        "bench_emk_step",
+        "`emk_step` in the damping zone (θ = (0.3, 0.05, 0.04), det JJᵀ < ε)",
+    ),
+    (
+        "emk_step_no_subtask_damped",
+        "bench_emk_step_no_subtask",
+        "`emk_step_no_subtask` in the damping zone",
+    ),
+    (
+        "adaptive_step_damped",
+        "bench_adaptive_step",
+        "`adaptive_step` in the damping zone",
+    ),
+    (
+        "adaptive_step_no_subtask_damped",
+        "bench_adaptive_step_no_subtask",
+        "`adaptive_step_no_subtask` in the damping zone",
+    ),
+    (
+        "servo_loop_iteration_damped",
+        "bench_servo_loop_iteration",
+        "`servo_loop_iteration` in the damping zone",
+    ),
 ];
 
 /// The step functions that must not reach f64 soft-float code.
@@ -102,7 +127,12 @@ const STEP_KEYS: [&str; 4] = [
 ];
 
 /// Issue 5's goals: key, instructions, stack bytes (M4F).
-const GOALS: [(&str, u64, u64); 2] = [("emk_step", 480, 256), ("adaptive_step", 550, 256)];
+const GOALS: [(&str, u64, u64); 4] = [
+    ("emk_step", 480, 256),
+    ("adaptive_step", 550, 256),
+    ("emk_step_damped", 480, 256),
+    ("adaptive_step_damped", 550, 256),
+];
 
 /// Number of benchmark states the issue names (accuracy goal applies to them).
 const REQUIRED_STATES: usize = 3;
@@ -571,9 +601,11 @@ fn markdown(m: &Measurement, host: Option<&str>) -> Result<String, String> {
          call overhead (counter load, `blx`) is subtracted; a count includes the function's own return \
          and the wrapper that loads its inputs and stores its outputs. **Stack** is the high-water mark \
          below SP at the call (a painted window, scanned after the call). Each number is the maximum \
-         over the benchmark states: θ = (0.1, 0.5, 1.5), (−0.2, 1.0, 1.2), (−0.13, 1.0, 0.81) rad from \
-         the issue and (0.3, 0.05, 0.04) rad inside the damped zone near the stretched-out singularity, \
-         all with nonzero θ̇, x_d on the paper's circle. The same binary runs on both machines; M4F and \
+         over the issue's states θ = (0.1, 0.5, 1.5), (−0.2, 1.0, 1.2), (−0.13, 1.0, 0.81) rad, all with \
+         nonzero θ̇ and x_d on the paper's circle. The steps and the servo loop are also measured at \
+         θ = (0.3, 0.05, 0.04) rad, inside the damping zone near the stretched-out singularity (damped \
+         least squares active, τ clipped): those are the `*_damped` rows — the worst case a servo rate \
+         must allow for. The other pieces are maximised over all four states. The same binary runs on both machines; M4F and \
          M7 counts are equal because they count instructions. Cycles on silicon differ (FPU \
          divides, loads, taken branches and flash wait states cost more than one cycle): on a board, \
          the `stm32f405` build of the same bench reads DWT CYCCNT instead.\n"

@@ -20,7 +20,7 @@ use controller_core::{
 };
 use core::ffi::c_void;
 use core::hint::black_box;
-use cortex_m_bench::{adaptive_estimate, subtask, StepKind, STATES};
+use cortex_m_bench::{adaptive_estimate, report_key, subtask, StepKind, STATES};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use harness::{Bench, Counter};
@@ -306,7 +306,18 @@ fn run() -> Result<(), &'static str> {
             let [b0, b1] = counter.timed(f, raw);
             prepare(&mut c, i);
             let stack = harness::stack_high_water(f, raw);
-            hprintln!("case {} {} {} {} {} {} {}", key, i, a0, a1, b0, b1, stack);
+            let (key, suffix) = report_key(key, i);
+            hprintln!(
+                "case {}{} {} {} {} {} {} {}",
+                key,
+                suffix,
+                i,
+                a0,
+                a1,
+                b0,
+                b1,
+                stack
+            );
         }
         // The servo loop: a fresh, warmed-up loop for each of the three runs.
         let s = STATES.get(i).ok_or("state")?;
@@ -323,8 +334,11 @@ fn run() -> Result<(), &'static str> {
         if !matches!(c.servo_out, Some(Ok(_))) {
             return Err("the measured servo tick did not run the controller");
         }
+        let (key, suffix) = report_key("servo_loop_iteration", i);
         hprintln!(
-            "case servo_loop_iteration {} {} {} {} {} {}",
+            "case {}{} {} {} {} {} {} {}",
+            key,
+            suffix,
             i,
             a0,
             a1,

@@ -52,6 +52,23 @@ pub const STATES: [BenchState; 4] = [
 /// Number of [`STATES`] named by the issue (the accuracy goal applies to these).
 pub const REQUIRED_STATES: usize = 3;
 
+/// Index of the state in the damping zone; the steps measured there are reported under
+/// their own keys (`emk_step_damped`, …), so that the regular and the worst case are both
+/// visible.
+pub const DAMPED_STATE: usize = 3;
+
+/// The report key of `function` measured at state `state`: `<function>_damped` for the
+/// steps and the servo loop at [`DAMPED_STATE`], `function` otherwise.
+pub fn report_key(function: &str, state: usize) -> (&str, &'static str) {
+    let split =
+        function.ends_with("step") || function.ends_with("subtask") || function == "servo_loop_iteration";
+    if state == DAMPED_STATE && split {
+        (function, "_damped")
+    } else {
+        (function, "")
+    }
+}
+
 impl BenchState {
     /// θ in the scalar type of the controller.
     pub fn theta<T: Real>(&self) -> Vector3<T> {
@@ -192,6 +209,15 @@ mod tests {
             .step(&s.theta(), &s.theta_dot(), &s.desired())
             .unwrap();
         assert!(out.flags.singular);
+    }
+
+    #[test]
+    fn damped_state_has_its_own_keys_for_the_steps() {
+        assert_eq!(report_key("emk_step", DAMPED_STATE), ("emk_step", "_damped"));
+        assert_eq!(report_key("adaptive_step_no_subtask", DAMPED_STATE).1, "_damped");
+        assert_eq!(report_key("servo_loop_iteration", DAMPED_STATE).1, "_damped");
+        assert_eq!(report_key("emk_step", 0).1, "");
+        assert_eq!(report_key("pseudo_inverse", DAMPED_STATE).1, "");
     }
 
     #[test]
