@@ -325,6 +325,7 @@ fn a_stuck_encoder_on_joint_1_or_3_stalls_the_drive_and_trips_within_the_bound()
             error * 1e3
         );
         assert_eq!(fault, Some(Fault::Stalled { joint: joint as u8 }));
+        assert_eq!(fault.map(|f| f.code()), Some(0x0600 | joint as u16));
         let safe = safe.expect("safe state");
         assert!(safe < bound, "joint {}: {safe} s", joint + 1);
     }

@@ -6,7 +6,9 @@ use controller_core::stability::{ActuationDelay, JointRange};
 use controller_core::{AnySubTask, Circle, DesiredSample, Input, Joint, JointTarget, StepError, Trajectory};
 use firmware_example::board;
 use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig, SimEncoders, SimMotors};
-use firmware_example::{ArmError, Fault, Inactive, SampleError, ServoConfig, ServoLoop, SpiFault, State};
+use firmware_example::{
+    ArmError, Fault, Inactive, SampleError, ServoConfig, ServoLoop, SpiFault, StallCheck, State,
+};
 use nalgebra::{Vector2, Vector3};
 
 type Servo<R> = ServoLoop<SimEncoders, SimMotors, AnySubTask<f32>, R>;
@@ -232,6 +234,15 @@ fn limits_are_validated_at_construction() {
         |c: &mut ServoConfig| c.deadline = 0,
         |c: &mut ServoConfig| c.max_task_error = 0.0,
         |c: &mut ServoConfig| c.max_task_error = f32::NAN,
+        |c: &mut ServoConfig| c.max_joint_speed = 0.0,
+        |c: &mut ServoConfig| c.max_joint_speed = f32::NAN,
+        |c: &mut ServoConfig| {
+            c.stall = Some(StallCheck {
+                speed: -1.0,
+                ticks: 10,
+            })
+        },
+        |c: &mut ServoConfig| c.stall = Some(StallCheck { speed: 0.1, ticks: 0 }),
     ] {
         let mut config = board::servo_config(10_000.0, 1000, ActuationDelay::None);
         f(&mut config);
