@@ -5,12 +5,13 @@
 //! changes; tables are merged key by key, except that a table whose `kind` (or `mode`)
 //! changes replaces the base table whole.
 
+use crate::faults::FaultSpec;
 use crate::plant::{ArmParams, Plant};
 use controller_core::model::dynamics::CoriolisForm;
 use controller_core::{
     AdaptationConfig, AnySubTask, AnyTrajectory, ArmGeometry, Circle, ControllerConfig, DynamicParameters,
-    Gains, Joint, JointLimitBand, JointTarget, ModelKnowledge, NullSpaceLaw, ParameterVector, QuinticMove,
-    ToolOrientation,
+    Gains, Joint, JointLimitBand, JointTarget, ModelKnowledge, NullSpaceLaw, ParameterBounds,
+    ParameterVector, QuinticMove, ToolOrientation,
 };
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -48,6 +49,9 @@ pub struct Scenario {
     /// Sensor noise and quantisation (sampled-data mode only).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub noise: Option<NoiseSpec>,
+    /// Injected faults (sampled-data mode only); see [`crate::faults`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub faults: Option<FaultSpec>,
 }
 
 fn default_output_period() -> f64 {
@@ -159,15 +163,29 @@ pub struct ControllerSpec {
     /// φ̂(0) (adaptive only; default 0).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub initial_estimate: Option<[f64; 12]>,
-    /// Hold φ̂ while τ is clipped (adaptive only; default false).
+    /// Anti-windup: hold φ̂ while τ is clipped (adaptive only; default false).
     #[serde(default)]
     pub freeze_when_saturated: bool,
+    /// Parameter projection: keep φ̂ inside this box (adaptive only; default none).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub parameter_bounds: Option<BoundsSpec>,
     /// φ the exact-model controller uses (default: the plant's true φ).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub known_parameters: Option<[f64; 12]>,
     /// g the controller assumes (default: the plant's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gravity: Option<f64>,
+}
+
+/// Box bounds for φ̂, order as `gamma`. φ(0) and (for the stability argument) the true φ
+/// must lie inside.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoundsSpec {
+    /// Lower bounds.
+    pub lower: [f64; 12],
+    /// Upper bounds.
+    pub upper: [f64; 12],
 }
 
 fn default_coriolis() -> CoriolisSpec {
@@ -308,6 +326,30 @@ pub const BUILTIN: &[(&str, &str)] = &[
         "quintic-tool-orientation",
         include_str!("../scenarios/quintic-tool-orientation.toml"),
     ),
+    (
+        "saturation-windup",
+        include_str!("../scenarios/saturation-windup.toml"),
+    ),
+    (
+        "saturation-antiwindup",
+        include_str!("../scenarios/saturation-antiwindup.toml"),
+    ),
+    ("noise-drift", include_str!("../scenarios/noise-drift.toml")),
+    (
+        "noise-drift-projection",
+        include_str!("../scenarios/noise-drift-projection.toml"),
+    ),
+    (
+        "fault-payload-step",
+        include_str!("../scenarios/fault-payload-step.toml"),
+    ),
+];
+
+/// The runs of `host-sim robustness`: (without, with) the remedy, side by side.
+pub const ROBUSTNESS_SET: &[(&str, &str)] = &[
+    ("saturation-windup", "saturation-antiwindup"),
+    ("noise-drift", "noise-drift-projection"),
+    ("paper-set2-sampled-10k", "fault-payload-step"),
 ];
 
 /// The runs of `host-sim paper`.
@@ -467,6 +509,14 @@ impl Scenario {
                             .into(),
                     ));
                 }
+                if self.faults.is_some() {
+                    return Err((
+                        "faults".into(),
+                        "fault injection needs `simulation.mode = \"sampled\"` (faults act on servo \
+                         ticks)"
+                            .into(),
+                    ));
+                }
             }
             SimulationSpec::Sampled {
                 rate_hz,
@@ -495,6 +545,26 @@ impl Scenario {
                         "required when `kind = \"adaptive\"`: 12 positive adaptation gains".into(),
                     ));
                 }
+                if let Some(b) = &c.parameter_bounds {
+                    finite_all(&b.lower, "controller.parameter_bounds.lower")?;
+                    finite_all(&b.upper, "controller.parameter_bounds.upper")?;
+                    if let Some(i) = (0..12).find(|&i| b.lower[i] > b.upper[i]) {
+                        return Err((
+                            format!("controller.parameter_bounds.lower[{i}]"),
+                            format!("expected lower ≤ upper, got {} > {}", b.lower[i], b.upper[i]),
+                        ));
+                    }
+                    let phi0 = c.initial_estimate.unwrap_or([0.0; 12]);
+                    if let Some(i) = (0..12).find(|&i| !(b.lower[i]..=b.upper[i]).contains(&phi0[i])) {
+                        return Err((
+                            format!("controller.initial_estimate[{i}]"),
+                            format!(
+                                "{} is outside controller.parameter_bounds [{}, {}]",
+                                phi0[i], b.lower[i], b.upper[i]
+                            ),
+                        ));
+                    }
+                }
                 if c.known_parameters.is_some() {
                     return Err((
                         "controller.known_parameters".into(),
@@ -508,6 +578,8 @@ impl Scenario {
                 for (set, name) in [
                     (c.gamma.is_some(), "controller.gamma"),
                     (c.initial_estimate.is_some(), "controller.initial_estimate"),
+                    (c.parameter_bounds.is_some(), "controller.parameter_bounds"),
+                    (c.freeze_when_saturated, "controller.freeze_when_saturated"),
                 ] {
                     if set {
                         return Err((name.into(), "only for `kind = \"adaptive\"`".into()));
@@ -548,6 +620,9 @@ impl Scenario {
                     ));
                 }
             }
+        }
+        if let Some(f) = &self.faults {
+            f.validate()?;
         }
         self.build().map(|_| ())
     }
@@ -597,6 +672,10 @@ impl Scenario {
                 a.gamma = ParameterVector::from(c.gamma.unwrap_or([1.0; 12]));
                 a.initial_estimate = ParameterVector::from(c.initial_estimate.unwrap_or([0.0; 12]));
                 a.freeze_when_saturated = c.freeze_when_saturated;
+                a.bounds = c.parameter_bounds.as_ref().map(|b| ParameterBounds {
+                    lower: ParameterVector::from(b.lower),
+                    upper: ParameterVector::from(b.upper),
+                });
                 ModelKnowledge::Adaptive(a)
             }
         };
@@ -609,6 +688,7 @@ impl Scenario {
                 "model.gamma" => "controller.gamma".to_string(),
                 "model.initial_estimate" => "controller.initial_estimate".to_string(),
                 "model.parameters" => "controller.known_parameters".to_string(),
+                "model.bounds" => "controller.parameter_bounds".to_string(),
                 "torque_limit" => "controller.torque_limit".to_string(),
                 other => other.to_string(),
             };
@@ -708,7 +788,7 @@ mod tests {
             assert!(s.build().is_ok());
             // Round trip through the serialiser gives the same scenario.
             let again = parse(&s.to_toml(), name).unwrap_or_else(|e| panic!("{e}"));
-            assert_eq!(again, s);
+            assert_eq!(again, Scenario { base: None, ..s });
         }
         for name in PAPER_SET {
             assert!(BUILTIN.iter().any(|(n, _)| n == name));

@@ -1,6 +1,7 @@
 //! Closed-loop simulation: controller-core against the true plant, in continuous time or
 //! sampled data.
 
+use crate::faults::{with_tip_payload, Injector};
 use crate::ode::{rk4_interval, Dopri5, OdeError, OdeStats};
 use crate::plant::{Plant, PlantError};
 use crate::scenario::{Built, NoiseSpec, Scenario, SimulationSpec};
@@ -44,6 +45,9 @@ pub struct Sample {
     pub lyapunov_tracking: f64,
     /// r = r_a − θ̇, rad/s.
     pub r: [f64; 3],
+    /// θ as the controller last measured it (noise, quantisation, faults); the true θ in
+    /// continuous time. Not in the CSV.
+    pub theta_measured: [f64; 3],
 }
 
 /// How the run ended.
@@ -113,6 +117,8 @@ type Ctrl = Controller<f64, AnySubTask<f64>>;
 
 struct Recorder<'a> {
     built: &'a Built,
+    /// The true arm now (changes at a payload step).
+    plant: Plant,
     controller: &'a Ctrl,
     gamma: Option<ParameterVector<f64>>,
     true_phi: ParameterVector<f64>,
@@ -122,9 +128,11 @@ struct Recorder<'a> {
 
 impl Recorder<'_> {
     /// Logs the true state at t with the applied τ and the current φ̂. Returns ‖e‖.
+    #[allow(clippy::too_many_arguments)]
     fn log(
         &mut self,
         t: f64,
+        theta_measured: &Vector3<f64>,
         theta: &Vector3<f64>,
         dtheta: &Vector3<f64>,
         tau: &Vector3<f64>,
@@ -132,7 +140,7 @@ impl Recorder<'_> {
     ) -> f64 {
         let desired = self.built.trajectory.sample(t);
         let trig = JointTrig::new(theta);
-        let kin = Kinematics::new(&self.built.plant.geometry, &trig, dtheta);
+        let kin = Kinematics::new(&self.plant.geometry, &trig, dtheta);
         let e = desired.position - kin.position;
         if !self.keep {
             return e.norm();
@@ -148,18 +156,14 @@ impl Recorder<'_> {
             .evaluate_with(phi, theta, dtheta, &desired)
             .map(|ev| ev.filtered_error)
             .unwrap_or(Vector3::repeat(f64::NAN));
-        let m = dynamics::inertia(&self.built.plant.params, &trig);
+        let m = dynamics::inertia(&self.plant.params, &trig);
         let mut v = 0.5 * e.norm_squared() + 0.5 * r.dot(&(m * r));
         if self.built.config.null_space != NullSpaceLaw::None {
             v += 0.5 * ys * ys;
         }
         let v1 = v;
         if let Some(gamma) = &self.gamma {
-            let identifiable = if self.built.plant.geometry.gravity == 0.0 {
-                9
-            } else {
-                12
-            };
+            let identifiable = if self.plant.geometry.gravity == 0.0 { 9 } else { 12 };
             for i in 0..identifiable {
                 let d = self.true_phi[i] - phi[i];
                 v += 0.5 * d * d / gamma[i];
@@ -178,6 +182,7 @@ impl Recorder<'_> {
             lyapunov: v,
             lyapunov_tracking: v1,
             r: r.into(),
+            theta_measured: (*theta_measured).into(),
         });
         e.norm()
     }
@@ -213,6 +218,7 @@ pub fn run_built(scenario: &Scenario, built: &Built, options: RunOptions) -> Res
     let n_out = (scenario.duration / scenario.output_period).round() as usize;
     let recorder = Recorder {
         built,
+        plant: built.plant,
         controller: &controller,
         gamma,
         true_phi: built.plant.params.to_vector(),
@@ -267,6 +273,10 @@ fn run_continuous(
 ) -> RunResult {
     let plant: Plant = built.plant;
     let mut evaluations = 0u64;
+    let (freeze, bounds) = match &built.config.model {
+        ModelKnowledge::Adaptive(a) => (a.freeze_when_saturated, a.bounds.as_ref()),
+        ModelKnowledge::Exact(_) => (false, None),
+    };
     // State y = [θ, θ̇, φ̂]; the law is evaluated inside the RHS.
     let split = |y: &SVector<f64, 18>| {
         (
@@ -275,23 +285,28 @@ fn run_continuous(
             y.fixed_rows::<12>(6).into_owned(),
         )
     };
-    let torque_at = |t: f64,
-                     y: &SVector<f64, 18>|
-     -> Result<(Vector3<f64>, ParameterVector<f64>), SimFailure> {
-        let (theta, dtheta, phi) = split(y);
-        let desired = built.trajectory.sample(t);
-        let ev = controller
-            .evaluate_with(&phi, &theta, &dtheta, &desired)
-            .map_err(SimFailure::Controller)?;
-        let (tau, saturated) = controller.saturate(&ev.torque);
-        let freeze = matches!(&built.config.model, ModelKnowledge::Adaptive(a) if a.freeze_when_saturated);
-        let rate = if saturated && freeze {
-            ParameterVector::zeros()
-        } else {
-            controller.parameter_rate(&ev)
+    let torque_at =
+        |t: f64, y: &SVector<f64, 18>| -> Result<(Vector3<f64>, ParameterVector<f64>), SimFailure> {
+            let (theta, dtheta, phi) = split(y);
+            // The law sees φ̂ clipped to the box: an adaptive step may overshoot the boundary by
+            // O(h·rate) before the projected rate stops it.
+            let phi = bounds.map_or(phi, |b| phi.sup(&b.lower).inf(&b.upper));
+            let desired = built.trajectory.sample(t);
+            let ev = controller
+                .evaluate_with(&phi, &theta, &dtheta, &desired)
+                .map_err(SimFailure::Controller)?;
+            let (tau, saturated) = controller.saturate(&ev.torque);
+            let rate = if saturated && freeze {
+                ParameterVector::zeros()
+            } else {
+                let mut rate = controller.parameter_rate(&ev);
+                if let Some(b) = bounds {
+                    project_rate(&mut rate, &y.fixed_rows::<12>(6).into_owned(), b);
+                }
+                rate
+            };
+            Ok((tau, rate))
         };
-        Ok((tau, rate))
-    };
     let mut rhs = |t: f64, y: &SVector<f64, 18>| -> Result<SVector<f64, 18>, SimFailure> {
         evaluations += 1;
         let (tau, rate) = torque_at(t, y)?;
@@ -336,7 +351,8 @@ fn run_continuous(
             }
         };
         let (theta, dtheta, phi) = split(&y);
-        let e = recorder.log(t, &theta, &dtheta, &tau, &phi);
+        let phi = bounds.map_or(phi, |b| phi.sup(&b.lower).inf(&b.upper));
+        let e = recorder.log(t, &theta, &theta, &dtheta, &tau, &phi);
         if let Some(limit) = options.abort_error {
             if e > limit {
                 outcome = Outcome::Failed {
@@ -353,6 +369,28 @@ fn run_continuous(
         control_evaluations: evaluations,
         ode_stats: ode.stats,
         wall_seconds: 0.0,
+    }
+}
+
+/// The projection of φ̂̇ onto the box in continuous time: a component that would carry φ̂ out
+/// through a face it is on (or beyond) is set to zero.
+///
+/// Why it keeps the paper's argument: with φ̃ = φ − φ̂ and the unprojected law φ̂̇ = ΓYᵀr the
+/// parameter term of V̇₂ cancels. Zeroing component i leaves φ̃ᵢ(Yᵀr)ᵢ in V̇₂. At the upper face
+/// φ̂ᵢ = uᵢ ≥ φᵢ, so φ̃ᵢ ≤ 0, and the rate pointed out, (Yᵀr)ᵢ > 0 (Γ diagonal, positive): the
+/// leftover is ≤ 0. At the lower face both signs flip. So V̇₂ is no larger than without the
+/// projection, provided the true φ is inside the box; and ‖φ̂‖ stays bounded whatever the
+/// noise does (the drift remedy). The sampled-data path (`Controller::step`) clips φ̂ after the
+/// Euler update instead, which is the same operator to first order in T_s.
+pub fn project_rate(
+    rate: &mut ParameterVector<f64>,
+    phi: &ParameterVector<f64>,
+    bounds: &controller_core::ParameterBounds<f64>,
+) {
+    for i in 0..rate.len() {
+        if (phi[i] >= bounds.upper[i] && rate[i] > 0.0) || (phi[i] <= bounds.lower[i] && rate[i] < 0.0) {
+            rate[i] = 0.0;
+        }
     }
 }
 
@@ -403,7 +441,9 @@ fn run_sampled(
     (rate_hz, max_substep, delay_samples): (f64, f64, u32),
     options: RunOptions,
 ) -> RunResult {
-    let plant = built.plant;
+    let mut plant = built.plant;
+    let mut injector = Injector::new(scenario.faults.as_ref(), rate_hz);
+    let mut measured = theta0;
     let mut pending = Vector3::zeros();
     let ts = 1.0 / rate_hz;
     let dt_out = scenario.output_period;
@@ -418,7 +458,7 @@ fn run_sampled(
     let mut steps = 0u64;
     let mut tau = Vector3::zeros();
     let out_time = |j: u64| grid_time(j, dt_out);
-    let integrate = |y: &SVector<f64, 6>, t0: f64, t1: f64, tau: &Vector3<f64>| {
+    let integrate = |plant: &Plant, y: &SVector<f64, 6>, t0: f64, t1: f64, tau: &Vector3<f64>| {
         let n = ((t1 - t0) / max_substep - 1e-9).ceil().max(1.0) as usize;
         let mut f = |_t: f64, s: &SVector<f64, 6>| plant.derivative(s, tau);
         rk4_interval(&mut f, t0, y, t1, n)
@@ -430,14 +470,32 @@ fn run_sampled(
         let phi_k = *controller.parameters();
         if k < n_ticks || k == 0 {
             let (mt, mdt) = sensor.measure(&theta, &dtheta);
-            match controller.step_at(&mt, &mdt, t_k, &built.trajectory) {
+            let (mt, mdt, faults) = injector.apply(k, mt, mdt);
+            measured = mt;
+            if faults.payload_now {
+                if let Some(mass) = injector.payload_mass() {
+                    plant.params = with_tip_payload(&plant.params, plant.geometry.link_lengths, mass);
+                    recorder.plant = plant;
+                    recorder.true_phi = plant.params.to_vector();
+                }
+            }
+            let result = if faults.skip_step {
+                // Missed deadline: the previous τ stays on the drive, φ̂ is not updated.
+                Err(None)
+            } else {
+                controller
+                    .step_at(&mt, &mdt, t_k, &built.trajectory)
+                    .map_err(Some)
+            };
+            match result {
+                Err(None) => {}
                 Ok(out) if delay_samples == 0 => tau = out.torque,
                 Ok(out) => {
                     // One period of computational delay: τₖ is applied at t_{k+1}.
                     tau = pending;
                     pending = out.torque;
                 }
-                Err(e) => {
+                Err(Some(e)) => {
                     outcome = Outcome::Failed {
                         t: t_k,
                         reason: SimFailure::Controller(e).to_string(),
@@ -445,7 +503,9 @@ fn run_sampled(
                     break;
                 }
             }
-            steps += 1;
+            if !faults.skip_step {
+                steps += 1;
+            }
         }
         // Outputs in [t_k, t_{k+1}) (and the final one at t_end).
         let t_next = if k < n_ticks { grid_time(k + 1, ts) } else { t_end };
@@ -454,7 +514,7 @@ fn run_sampled(
         while out_time(next_out) < t_next - 1e-12 || (k == n_ticks && out_time(next_out) <= t_end + 1e-12) {
             let t_o = out_time(next_out).max(t);
             if t_o > t {
-                match integrate(&state, t, t_o, &tau) {
+                match integrate(&plant, &state, t, t_o, &tau) {
                     Ok(s) => state = s,
                     Err(_) => {
                         outcome = Outcome::Failed {
@@ -469,7 +529,7 @@ fn run_sampled(
             let phi = if t == t_k { phi_k } else { *controller.parameters() };
             let th = state.fixed_rows::<3>(0).into_owned();
             let dth = state.fixed_rows::<3>(3).into_owned();
-            let e = recorder.log(t, &th, &dth, &tau, &phi);
+            let e = recorder.log(t, &measured, &th, &dth, &tau, &phi);
             next_out += 1;
             if let Some(limit) = options.abort_error {
                 if e > limit || !e.is_finite() {
@@ -488,7 +548,7 @@ fn run_sampled(
             break;
         }
         if t_next > t {
-            match integrate(&state, t, t_next, &tau) {
+            match integrate(&plant, &state, t, t_next, &tau) {
                 Ok(s) => state = s,
                 Err(_) => {
                     outcome = Outcome::Failed {
@@ -583,7 +643,8 @@ mod tests {
             let s = short(name, 0.2);
             let r = run(&s, RunOptions::default()).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert_eq!(r.outcome, Outcome::Completed, "{name}");
-            assert_eq!(r.samples.len(), 201, "{name}");
+            let expected = (0.2 / s.output_period).round() as usize + 1;
+            assert_eq!(r.samples.len(), expected, "{name}");
             assert!(
                 r.samples.iter().all(|x| x.tau.iter().all(|t| t.is_finite())),
                 "{name}"
@@ -629,5 +690,39 @@ mod tests {
         let (a, b) = (final_state(&s), final_state(&s));
         assert_eq!(a, b, "same seed, same run");
         assert!(distance(&a, &clean) > 0.0);
+    }
+    #[test]
+    fn projection_acts_alike_in_continuous_time_and_sampled_data() {
+        // An upper bound below the value â₁ reaches (→ 2.56): the projected runs must sit on
+        // it at 3 s, agree with each other across modes, and differ from the unprojected run.
+        let mut s = short("paper-set2", 3.0);
+        let mut upper = [10.0; 12];
+        upper[9] = 1.5;
+        let mut lower = [-10.0; 12];
+        lower[6] = -0.5;
+        s.controller.parameter_bounds = Some(crate::scenario::BoundsSpec { lower, upper });
+        let continuous = final_state(&s);
+        let mut sampled = s.clone();
+        sampled.simulation = SimulationSpec::Sampled {
+            rate_hz: 20_000.0,
+            max_substep: 1e-4,
+            delay_samples: 0,
+        };
+        let discrete = final_state(&sampled);
+        let mut free = s.clone();
+        free.controller.parameter_bounds = None;
+        let unprojected = final_state(&free);
+        for x in [&continuous, &discrete] {
+            assert!((x.phihat[9] - 1.5).abs() < 1e-9, "â₁ = {}", x.phihat[9]);
+            assert!(x.phihat[6] >= -0.5, "f̂_d1 = {}", x.phihat[6]);
+        }
+        let (d_modes, d_free) = (
+            distance(&continuous, &discrete),
+            distance(&continuous, &unprojected),
+        );
+        assert!(
+            d_modes < d_free / 10.0,
+            "modes {d_modes}, projected vs not {d_free}"
+        );
     }
 }
