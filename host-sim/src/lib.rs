@@ -9,6 +9,7 @@ pub mod ode;
 pub mod output;
 pub mod plant;
 pub mod plots;
+pub mod robustness;
 pub mod runner;
 pub mod scenario;
 pub mod sim;

@@ -28,6 +28,16 @@ enum Command {
         #[arg(long)]
         snapshot: Option<PathBuf>,
     },
+    /// Anti-windup and parameter projection with and without, a payload step and single
+    /// faults (issue 6): CSV and metrics per run, comparison figures (PNG+SVG).
+    Robustness {
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Also copy the comparison figures (PNG) into this folder (e.g. host-sim/figures).
+        #[arg(long)]
+        snapshot: Option<PathBuf>,
+    },
     /// Run one scenario: a built-in name or a TOML file.
     Run {
         /// Built-in name (see `host-sim list`) or path to a .toml file.
@@ -149,6 +159,28 @@ fn main() -> ExitCode {
 fn dispatch(command: Command) -> Result<(), String> {
     match command {
         Command::Paper { out, snapshot } => paper(&out, snapshot.as_deref()),
+        Command::Robustness { out, snapshot } => {
+            let (metrics, stems) = host_sim::robustness::robustness(&out)?;
+            let path = out.join("robustness_metrics.json");
+            let text = serde_json::to_string_pretty(&metrics).map_err(|e| e.to_string())?;
+            std::fs::write(&path, text + "\n").map_err(|e| format!("{}: {e}", path.display()))?;
+            if let Some(dir) = snapshot {
+                std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+                for stem in &stems {
+                    let (from, to) = (out.join(format!("{stem}.png")), dir.join(format!("{stem}.png")));
+                    std::fs::copy(&from, &to)
+                        .map_err(|e| format!("{} -> {}: {e}", from.display(), to.display()))?;
+                }
+                println!("copied {} figures to {}", stems.len(), dir.display());
+            }
+            println!(
+                "wrote {} and {} (.png+.svg) in {}",
+                path.display(),
+                stems.join(", "),
+                out.display()
+            );
+            Ok(())
+        }
         Command::Run {
             scenario,
             out,
