@@ -452,7 +452,7 @@ mod tests {
     #[test]
     fn every_tenth_sample_dropped_keeps_tracking() {
         // Bound: with 10 % of the frames lost for the whole run, max ‖e‖ over [10, 20] s stays
-        // below 0.3 mm (clean run: ≈ 0.16 mm).
+        // below 0.3 mm (the clean run: 0.195 mm).
         let faults = FaultSpec {
             dropped_samples: Some(TickSet {
                 at: vec![],

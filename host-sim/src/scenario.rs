@@ -911,6 +911,70 @@ mod tests {
     }
 
     #[test]
+    fn faults_and_bounds_parse_and_bad_values_are_named() {
+        let sampled = "base = \"paper-set2-sampled-10k\"\n";
+        let s = parse(
+            &format!(
+                "{sampled}[faults]\npayload_step = {{ time = 25.0, mass = 1.0 }}\ndropped_samples = {{ at = \
+                 [1.0, 2.0], every = 1000 }}\ncorrupt_samples = [{{ time = 3.0, joint = 2, offset = 0.5 \
+                 }}]\nstuck_encoder = {{ joint = 3, from = 4.0 }}\nmissed_deadlines = {{ every = 7 }}\n\
+                 [controller.parameter_bounds]\nlower = [{lo}]\nupper = [{hi}]\n",
+                lo = ["-1.0"; 12].join(", "),
+                hi = ["100.0"; 12].join(", "),
+            ),
+            "f.toml",
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let f = s.faults.clone().unwrap_or_default();
+        assert_eq!(f.corrupt_samples.len(), 1);
+        assert_eq!(f.missed_deadlines.and_then(|m| m.every), Some(7));
+        assert!(s.build().is_ok_and(|b| matches!(
+            b.config.model,
+            ModelKnowledge::Adaptive(a) if a.bounds.is_some()
+        )));
+        let again = parse(&s.to_toml(), "again").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(again, Scenario { base: None, ..s });
+        for (text, field) in [
+            (
+                "base = \"paper-set2\"\n[faults]\nstuck_encoder = { joint = 1, from = 1.0 }\n".to_string(),
+                "faults",
+            ),
+            (
+                format!("{sampled}[faults]\ncorrupt_samples = [{{ time = 1.0, joint = 4, offset = 0.1 }}]\n"),
+                "faults.corrupt_samples[0].joint",
+            ),
+            (
+                format!("{sampled}[faults]\npayload_step = {{ time = -1.0, mass = 1.0 }}\n"),
+                "faults.payload_step.time",
+            ),
+            (
+                format!("{sampled}[faults]\nmissed_deadlines = {{ every = 0 }}\n"),
+                "faults.missed_deadlines.every",
+            ),
+            (format!("{sampled}[faults]\nstuck = 1\n"), "faults.stuck"),
+            (
+                format!(
+                    "{sampled}[controller.parameter_bounds]\nlower = [{}]\nupper = [{}]\n",
+                    ["1.0"; 12].join(", "),
+                    ["2.0"; 12].join(", ")
+                ),
+                "controller.initial_estimate[0]",
+            ),
+            (
+                format!(
+                    "{sampled}[controller.parameter_bounds]\nlower = [{}]\nupper = [-1.0, {}]\n",
+                    ["0.0"; 12].join(", "),
+                    ["2.0"; 11].join(", ")
+                ),
+                "controller.parameter_bounds.lower[0]",
+            ),
+        ] {
+            let e = expect_err(&text);
+            assert_eq!(e.field, field, "{e}");
+        }
+    }
+
+    #[test]
     fn missing_files_are_reported_with_the_builtin_names() {
         let e = match load("/nonexistent/scenario.toml") {
             Ok(_) => panic!("must fail"),
