@@ -158,6 +158,8 @@ struct Sizes {
     soft_float: BTreeMap<String, Vec<String>>,
     /// The positive control: f64 routines reachable from the firmware's entry.
     soft_float_in_firmware: Vec<String>,
+    /// Panic entry points (`core::panicking::*`, the panic handler) reachable from each function.
+    panics: BTreeMap<String, Vec<String>>,
 }
 
 pub fn run(args: &[String]) -> Result<(), String> {
@@ -180,7 +182,17 @@ pub fn run(args: &[String]) -> Result<(), String> {
     }
     let m = measure()?;
     print!("{}", table(&m));
-    let host = if o.host { Some(host_benchmarks()?) } else { None };
+    let saved = bench_dir().join("host.md");
+    let host = if o.host {
+        let h = host_benchmarks()?;
+        std::fs::write(&saved, &h).map_err(|e| format!("cannot write {}: {e}", saved.display()))?;
+        Some(h)
+    } else {
+        // Keep the last measured host table (marked as such) rather than dropping it.
+        std::fs::read_to_string(&saved).ok().map(|h| {
+            format!("(from the last `cargo xtask bench` with host benchmarks on this machine)\n\n{h}")
+        })
+    };
     if o.markdown {
         let md = markdown(&m, host.as_deref())?;
         let path = root().join("BENCHMARKS.md");
@@ -340,6 +352,7 @@ fn sizes(tools: &Path, elf: &Path) -> Result<Sizes, String> {
     let g = elf::call_graph(&dump, &nm);
     let mut reachable = BTreeMap::new();
     let mut soft_float = BTreeMap::new();
+    let mut panics = BTreeMap::new();
     for (key, symbol, _) in FUNCTIONS.iter() {
         if !g.functions.contains_key(*symbol) {
             continue;
@@ -353,6 +366,10 @@ fn sizes(tools: &Path, elf: &Path) -> Result<Sizes, String> {
                 .cloned()
                 .collect(),
         );
+        panics.insert(
+            key.to_string(),
+            set.iter().filter(|n| is_panic(n)).map(|n| demangle(n)).collect(),
+        );
         reachable.insert(key.to_string(), (g.size_of(&set), callees, indirect));
     }
     let (all, _) = g.reachable("main");
@@ -361,27 +378,31 @@ fn sizes(tools: &Path, elf: &Path) -> Result<Sizes, String> {
         reachable,
         soft_float,
         soft_float_in_firmware: all.into_iter().filter(|n| elf::is_f64_soft_float(n)).collect(),
+        panics,
     })
+}
+
+/// A panic entry point: `core::panicking::*` or the panic handler (`rust_begin_unwind`).
+fn is_panic(name: &str) -> bool {
+    let d = demangle(name);
+    d.contains("core::panicking") || d.contains("rust_begin_unwind")
 }
 
 /// `_ZN4core3fmt5write17h0123456789abcdefE` → `core::fmt::write` (legacy Rust mangling).
 fn demangle(name: &str) -> String {
-    let Some(mut rest) = name.strip_prefix("_ZN") else {
-        return name.to_string();
-    };
-    let mut parts = Vec::new();
-    while let Some(c) = rest.chars().next() {
-        if !c.is_ascii_digit() {
-            break;
-        }
-        let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
-        let Ok(n) = digits.parse::<usize>() else { break };
-        let Some(seg) = rest.get(digits.len()..digits.len() + n) else {
-            break;
-        };
-        parts.push(seg.to_string());
-        rest = &rest[digits.len() + n..];
+    if let Some(v0) = name.strip_prefix("_R") {
+        // v0 mangling: the path's identifiers are length-prefixed after the crate hash's `_`.
+        return v0
+            .find('_')
+            .and_then(|i| v0.get(i + 1..))
+            .map(|tail| length_prefixed(tail, true).join("::"))
+            .filter(|d| !d.is_empty())
+            .unwrap_or_else(|| name.to_string());
     }
+    let Some(rest) = name.strip_prefix("_ZN") else {
+        return name.replace("..", "::");
+    };
+    let mut parts = length_prefixed(rest, false);
     if parts.last().is_some_and(|p| p.len() == 17 && p.starts_with('h')) {
         parts.pop();
     }
@@ -394,7 +415,39 @@ fn demangle(name: &str) -> String {
             .replace("$GT$", ">")
             .replace("$u20$", " ")
             .replace("$C$", ", ")
+            .replace("..", "::")
     }
+}
+
+/// `17compiler_builtins3mem6memcpy…` → the identifiers, up to the first that is not one
+/// (`v0`: the v0 scheme's `_` separator before identifiers starting with `_` or a digit).
+fn length_prefixed(mut rest: &str, v0: bool) -> Vec<String> {
+    let mut parts = Vec::new();
+    loop {
+        let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+        let Ok(n) = digits.parse::<usize>() else { break };
+        // v0 puts a `_` between the length and an identifier that starts with `_` or a digit.
+        let start = digits.len() + usize::from(v0 && rest[digits.len()..].starts_with('_'));
+        let Some(seg) = rest.get(start..start + n) else {
+            break;
+        };
+        parts.push(seg.to_string());
+        rest = &rest[start + n..];
+    }
+    parts
+}
+
+/// The value of `pub const NAME: f32 = VALUE;` in the core's `scalar.rs`, as written there.
+fn core_constant(name: &str) -> String {
+    let path = root().join("controller-core").join("src").join("scalar.rs");
+    let text = std::fs::read_to_string(path).unwrap_or_default();
+    text.lines()
+        .find_map(|l| {
+            let rest = l.trim().strip_prefix("pub const ")?.strip_prefix(name)?;
+            let value = rest.split('=').nth(1)?.trim().trim_end_matches(';');
+            Some(value.trim().to_string())
+        })
+        .unwrap_or_else(|| "(not found)".into())
 }
 
 fn write_json(m: &Measurement) -> Result<(), String> {
@@ -463,6 +516,9 @@ fn check_soft_float(s: &Sizes) -> Result<(), String> {
                 "`{key}` reaches f64 soft-float routines: {}",
                 found.join(", ")
             ));
+        }
+        if let Some(p) = s.panics.get(key).filter(|p| !p.is_empty()) {
+            return Err(format!("`{key}` can reach a panic: {}", p.join(", ")));
         }
         if s.reachable.get(key).is_some_and(|r| r.2) {
             return Err(format!(
@@ -680,7 +736,10 @@ fn markdown(m: &Measurement, host: Option<&str>) -> Result<String, String> {
         w,
         "τ of the f32 step as executed on the emulated M4F against the f64 controller (soft-float, \
          same firmware) at the same state: ‖τ₃₂ − τ₆₄‖∞ / ‖τ₆₄‖∞. Goal: < 1e-4 at the issue's states. \
-         f32 sin/cos: `scalar::sin_cos_f32`, max abs error `SIN_COS_F32_MAX_ERROR` = 2.4e-7 for |x| ≤ 8192.\n"
+         f32 sin/cos: `scalar::sin_cos_f32`, absolute error bound `SIN_COS_F32_MAX_ERROR` = {} for \
+         |x| ≤ `SIN_COS_F32_RANGE` = {} (read from `controller-core/src/scalar.rs`, checked by its test).\n",
+        core_constant("SIN_COS_F32_MAX_ERROR"),
+        core_constant("SIN_COS_F32_RANGE"),
     );
     let _ = writeln!(
         w,
@@ -713,10 +772,16 @@ fn markdown(m: &Measurement, host: Option<&str>) -> Result<String, String> {
             .filter(|t| t.state < REQUIRED_STATES)
             .map(protocol::relative_error)
             .fold(0.0, f64::max);
+        let damped = r
+            .torques
+            .iter()
+            .filter(|t| t.state >= REQUIRED_STATES)
+            .map(protocol::relative_error)
+            .fold(0.0, f64::max);
         let _ = writeln!(
             w,
-            "\nWorst at the issue's states: {worst:.1e} ({}). At state 4 τ is clipped to the 100 N·m \
-             limit (the damped zone), where both agree exactly.\n",
+            "\nWorst at the issue's states: {worst:.1e} ({}). In the damping zone (state 4, not part of \
+             the goal: J⁺ damped, τ partly clipped to the 100 N·m limit) the worst is {damped:.1e}.\n",
             if worst < 1e-4 { "goal met" } else { "goal NOT met" }
         );
     }
@@ -774,6 +839,24 @@ fn markdown(m: &Measurement, host: Option<&str>) -> Result<String, String> {
         m.sizes.soft_float_in_firmware.len(),
         m.sizes.soft_float_in_firmware.join(", ")
     );
+    let _ = writeln!(w, "## Hidden costs: reachable panics\n");
+    let _ = writeln!(
+        w,
+        "Panic entry points (`core::panicking::*`, the panic handler) reachable in the call graph; the \
+         steps must reach none (checked by `cargo xtask test`).\n"
+    );
+    let _ = writeln!(w, "| function | reachable panic paths |\n| --- | --- |");
+    for (key, _, _) in FUNCTIONS.iter() {
+        if let Some(p) = m.sizes.panics.get(*key) {
+            let list = if p.is_empty() {
+                "none".to_string()
+            } else {
+                p.join(", ")
+            };
+            let _ = writeln!(w, "| `{key}` | {list} |");
+        }
+    }
+    let _ = writeln!(w);
     let _ = writeln!(w, "## Harness validation (this run)\n");
     let _ = writeln!(w, "| sequence | machine | instructions (measured / known) | stack (measured / known) |\n| --- | --- | --- | --- |");
     for (_, _, name, r) in &m.runs {
@@ -839,6 +922,19 @@ mod tests {
             "core::fmt::write"
         );
         assert_eq!(demangle("__aeabi_memcpy"), "__aeabi_memcpy");
+        assert_eq!(
+            demangle("_RNvNtCs7NhdfSRABLd_17compiler_builtins3mem6memcpy"),
+            "compiler_builtins::mem::memcpy"
+        );
+        assert_eq!(
+            demangle("_RNvNtCs7ldSeZOOJos_4core9panicking9panic_fmt"),
+            "core::panicking::panic_fmt"
+        );
+        assert!(is_panic("_RNvNtCs7ldSeZOOJos_4core9panicking9panic_fmt"));
+        assert!(is_panic("_RNvCsfLfy6EI15iL_7___rustc17rust_begin_unwind"));
+        assert!(!is_panic(
+            "_ZN15controller_core6scalar11sin_cos_f3217h0123456789abcdefE"
+        ));
     }
 
     #[test]
