@@ -236,3 +236,48 @@ fn a_bad_scenario_file_names_the_file_and_the_field() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("paper-set2"));
 }
+
+#[test]
+fn robustness_writes_its_comparison_figures_and_metrics() {
+    let dir = scratch("robustness");
+    let snap = dir.join("snapshot");
+    let out = bin()
+        .args(["robustness", "--out"])
+        .arg(&dir)
+        .arg("--snapshot")
+        .arg(&snap)
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for stem in [
+        "robustness_antiwindup",
+        "robustness_projection",
+        "robustness_payload",
+        "robustness_faults",
+    ] {
+        for ext in ["png", "svg"] {
+            let f = dir.join(format!("{stem}.{ext}"));
+            let len = std::fs::metadata(&f).map(|m| m.len()).unwrap_or(0);
+            assert!(len > 10_000, "{}: {len} bytes", f.display());
+        }
+        assert!(snap.join(format!("{stem}.png")).exists());
+    }
+    let text = std::fs::read_to_string(dir.join("robustness_metrics.json")).unwrap_or_default();
+    let metrics: Value = serde_json::from_str(&text).unwrap_or_else(|e| panic!("{e}"));
+    let runs = metrics.as_array().unwrap_or_else(|| panic!("not a list"));
+    assert_eq!(runs.len(), 6);
+    let get = |name: &str, key: &str| {
+        runs.iter()
+            .find(|r| r["name"] == name)
+            .and_then(|r| r[key].as_f64())
+            .unwrap_or_else(|| panic!("{name}.{key}"))
+    };
+    // The remedies must show in the numbers the figures are drawn from.
+    assert!(
+        get("saturation-antiwindup", "max_ys_after_10s") < get("saturation-windup", "max_ys_after_10s") / 5.0
+    );
+    assert!(
+        get("noise-drift-projection", "max_e_after_10s_m") < get("noise-drift", "max_e_after_10s_m") / 10.0
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
