@@ -3,6 +3,7 @@
 
 use controller_core::model::dynamics;
 use controller_core::model::trig::JointTrig;
+use controller_core::stability::JointRange;
 use controller_core::{ArmGeometry, DynamicParameters, PhysicalParameters};
 use nalgebra::{SVector, Vector3};
 use serde::{Deserialize, Serialize};
@@ -141,7 +142,7 @@ impl ArmParams {
             if lambda <= 0.0 {
                 return Err(format!(
                     "the inertia matrix M(θ) is not positive definite for these parameters \
-                     (smallest eigenvalue over the joint space ≈ {lambda:.3e} kg·m²)"
+                     (smallest eigenvalue over the joint space ≤ {lambda:.3e} kg·m²)"
                 ));
             }
         }
@@ -151,19 +152,10 @@ impl ArmParams {
 
 /// The smallest eigenvalue of M(θ) over a grid of the joint space (M depends on θ₂, θ₃ only).
 pub fn min_inertia_eigenvalue(params: &DynamicParameters<f64>) -> Option<f64> {
-    let n = 72;
-    let mut lowest = f64::INFINITY;
-    for i in 0..n {
-        for j in 0..n {
-            let q2 = i as f64 * std::f64::consts::TAU / n as f64;
-            let q3 = j as f64 * std::f64::consts::TAU / n as f64;
-            let trig = JointTrig::new(&Vector3::new(0.0, q2, q3));
-            let m = dynamics::inertia(params, &trig);
-            let ev = m.symmetric_eigenvalues();
-            lowest = lowest.min(ev.min());
-        }
-    }
-    lowest.is_finite().then_some(lowest)
+    // The core's bounded grid search (the same one the start-up stability check uses);
+    // it returns 0 where M is not positive definite somewhere on the grid.
+    let lambda = controller_core::stability::min_inertia_eigenvalue(params, &JointRange::full());
+    lambda.is_finite().then_some(lambda)
 }
 
 /// The true arm.
