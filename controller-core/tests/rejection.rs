@@ -234,3 +234,28 @@ fn projection_keeps_the_estimate_in_its_box() {
     }
     assert!(limited);
 }
+
+#[test]
+fn runtime_torque_limit_clips_and_bad_limits_are_refused() {
+    let mut c = adaptive();
+    assert_eq!(
+        c.set_torque_limit([1.0, f64::NAN, 1.0]),
+        Err(ConfigError::NotPositive("torque_limit"))
+    );
+    assert_eq!(
+        c.set_torque_limit([1.0, 0.0, 1.0]),
+        Err(ConfigError::NotPositive("torque_limit"))
+    );
+    assert_eq!(
+        c.config().torque_limit,
+        [100.0; 3],
+        "a refused limit must not change anything"
+    );
+    c.set_torque_limit([0.2, 0.3, 0.4]).expect("valid limits");
+    let (q, qd, _) = good();
+    let out = c
+        .step(&q, &qd, &DesiredSample::hold(Vector2::new(1.0, -0.5)))
+        .expect("ok");
+    assert!(out.flags.saturated);
+    assert!(out.torque.x.abs() <= 0.2 && out.torque.y.abs() <= 0.3 && out.torque.z.abs() <= 0.4);
+}

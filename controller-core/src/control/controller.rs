@@ -63,6 +63,18 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
         &self.parameters
     }
 
+    /// Changes the torque limits at run time (e.g. a drive's thermal current foldback), so
+    /// that clipping — and with it anti-windup — happens here rather than unseen in the drive.
+    /// Rejected, with the limits unchanged, unless every limit is finite and positive.
+    pub fn set_torque_limit(&mut self, limit: [T; 3]) -> Result<(), ConfigError> {
+        if limit.iter().all(|l| l.finite() && *l > T::zero()) {
+            self.config.torque_limit = limit;
+            Ok(())
+        } else {
+            Err(ConfigError::NotPositive("torque_limit"))
+        }
+    }
+
     /// Sets φ̂ (e.g. restored from flash). Rejected, with φ̂ unchanged, if non-finite or
     /// outside the configured bounds.
     pub fn set_parameters(&mut self, phi: ParameterVector<T>) -> Result<(), ConfigError> {
