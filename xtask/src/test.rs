@@ -38,7 +38,15 @@ pub fn run_all() -> Result<(), String> {
     ]))?;
     // Unit, integration, property, fuzz and soak tests, and the doc tests (the README's
     // example included, through the `integration-tests` crate).
-    sh(cargo().args(["test", "--workspace", "--profile", "ci"]))?;
+    // Property tests draw random states; CI draws the same ones every time (a fixed seed,
+    // unless PROPTEST_RNG_SEED is already set), so a red run can be reproduced exactly.
+    // Locally, `cargo test` keeps exploring new states on every run.
+    let mut test = cargo();
+    test.args(["test", "--workspace", "--profile", "ci"]);
+    if std::env::var_os("PROPTEST_RNG_SEED").is_none() {
+        test.env("PROPTEST_RNG_SEED", "20261213");
+    }
+    sh(&mut test)?;
     crate::qemu::check_in_test()?;
     crate::bench::check_in_test()?;
     Ok(())
