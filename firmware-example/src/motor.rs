@@ -54,20 +54,33 @@ impl MotorConfig {
     /// `velocity` (rad/s), with the current it asks for; `true` if a limit was hit.
     pub fn duty_for(&self, torque: f32, velocity: f32) -> (f32, f32, bool) {
         let want = self.direction * torque / (self.torque_constant * self.gear_ratio);
-        let current = want.clamp(-self.current_limit, self.current_limit);
+        let current = clip(want, self.current_limit);
         let mut volts = current * self.winding_resistance;
         if self.back_emf_compensation {
             volts += self.torque_constant * self.gear_ratio * self.direction * velocity;
         }
         let duty = volts / self.bus_voltage;
-        let clamped = duty.clamp(-self.max_duty, self.max_duty);
+        let clamped = clip(duty, self.max_duty);
         let limited = current != want || clamped != duty;
-        // NaN in → zero out (clamp keeps NaN).
+        // NaN in → zero out (`clip` passes NaN through).
         if clamped.is_finite() {
             (clamped, current, limited)
         } else {
             (0.0, 0.0, true)
         }
+    }
+}
+
+/// `v` limited to ±`limit` by compare and select: unlike `f32::clamp` it has no panic path
+/// (clamp panics when its bounds are NaN or crossed), and it compiles to two compares.
+#[inline]
+fn clip(v: f32, limit: f32) -> f32 {
+    if v > limit {
+        limit
+    } else if v < -limit {
+        -limit
+    } else {
+        v
     }
 }
 
