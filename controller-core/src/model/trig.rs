@@ -38,9 +38,17 @@ impl<T: Real> JointTrig<T> {
     /// Evaluates all twelve values at the joint angles `theta`.
     #[inline(always)]
     pub fn new(theta: &Vector3<T>) -> Self {
-        let (s1, c1) = theta.x.sin_cos_fast();
-        let (s2, c2) = theta.y.sin_cos_fast();
-        let (s3, c3) = theta.z.sin_cos_fast();
+        Self::from_sin_cos(
+            theta.x.sin_cos_fast(),
+            theta.y.sin_cos_fast(),
+            theta.z.sin_cos_fast(),
+        )
+    }
+
+    /// The angle sums from given `(sin θᵢ, cos θᵢ)` pairs, by the addition identities (for
+    /// callers with their own sine/cosine, e.g. a hardware CORDIC or a library to compare).
+    #[inline(always)]
+    pub fn from_sin_cos((s1, c1): (T, T), (s2, c2): (T, T), (s3, c3): (T, T)) -> Self {
         let s12 = s1 * c2 + c1 * s2;
         let c12 = c1 * c2 - s1 * s2;
         let s23 = s2 * c3 + c2 * s3;

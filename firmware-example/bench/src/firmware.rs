@@ -87,27 +87,11 @@ bench_fn!(
     /// own single-precision kernel replaces).
     bench_joint_trig_libm, |c| {
         let t = black_box(&c.theta);
-        let (s1, c1) = (libm::sinf(t.x), libm::cosf(t.x));
-        let (s2, c2) = (libm::sinf(t.y), libm::cosf(t.y));
-        let (s3, c3) = (libm::sinf(t.z), libm::cosf(t.z));
-        let s12 = s1 * c2 + c1 * s2;
-        let c12 = c1 * c2 - s1 * s2;
-        let s23 = s2 * c3 + c2 * s3;
-        let c23 = c2 * c3 - s2 * s3;
-        c.trig = black_box(JointTrig {
-            s1,
-            c1,
-            s2,
-            c2,
-            s3,
-            c3,
-            s12,
-            c12,
-            s23,
-            c23,
-            s123: s12 * c3 + c12 * s3,
-            c123: c12 * c3 - s12 * s3,
-        });
+        c.trig = black_box(JointTrig::from_sin_cos(
+            (libm::sinf(t.x), libm::cosf(t.x)),
+            (libm::sinf(t.y), libm::cosf(t.y)),
+            (libm::sinf(t.z), libm::cosf(t.z)),
+        ));
     }
 );
 
