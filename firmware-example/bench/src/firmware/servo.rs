@@ -1,6 +1,6 @@
 //! The firmware's servo loop (`firmware_example::ServoLoop`) over in-memory hardware: an SPI
 //! device that answers every frame with a preset AS5047P frame (what a DMA'd SPI register
-//! read would give), and PWM/pins that only store what they are told. So one measured tick
+//! read would give), a PWM that only stores its duty, and the simulated rig's `SimPin`. So one measured tick
 //! is the firmware's own work: three encoder reads through the real driver (parity, turn
 //! counting, gear), three velocity observers, the trajectory sample, `Controller::step`,
 //! three motor outputs (current limit, back-EMF, duty) and the deadline bookkeeping.
@@ -10,10 +10,10 @@ use controller_core::{AnySubTask, Circle};
 use core::convert::Infallible;
 use core::f32::consts::TAU;
 use cortex_m_bench::{subtask, BenchState};
-use embedded_hal::digital::{ErrorType as PinErrorType, OutputPin};
 use embedded_hal::pwm::{ErrorType as PwmErrorType, SetDutyCycle};
 use embedded_hal::spi::{ErrorType as SpiErrorType, Operation, SpiDevice};
 use firmware_example::as5047::answer_frame;
+use firmware_example::sim::SimPin;
 use firmware_example::{board, As5047, Inactive, Motor, ServoLoop, TickReport};
 
 /// Servo rate of the measured loop (the QEMU closed loop's), Hz.
@@ -71,31 +71,8 @@ impl SetDutyCycle for StorePwm {
     }
 }
 
-/// An output pin that stores its level.
-#[derive(Debug, Default)]
-pub struct StorePin {
-    /// The last level written.
-    pub high: bool,
-}
-
-impl PinErrorType for StorePin {
-    type Error = Infallible;
-}
-
-impl OutputPin for StorePin {
-    fn set_low(&mut self) -> Result<(), Infallible> {
-        self.high = false;
-        Ok(())
-    }
-
-    fn set_high(&mut self) -> Result<(), Infallible> {
-        self.high = true;
-        Ok(())
-    }
-}
-
 type Enc = As5047<FrameSpi>;
-type Drive = Motor<StorePwm, StorePin, StorePin>;
+type Drive = Motor<StorePwm, SimPin, SimPin>;
 /// The measured servo loop.
 pub type Servo = ServoLoop<(Enc, Enc, Enc), (Drive, Drive, Drive), AnySubTask<f32>, Circle<f32>>;
 /// What one tick returns.
@@ -135,8 +112,8 @@ pub fn prepared(state: &BenchState) -> Result<Servo, &'static str> {
     let drive = || {
         Motor::new(
             StorePwm::default(),
-            StorePin::default(),
-            StorePin::default(),
+            SimPin::default(),
+            SimPin::default(),
             board::motor(),
         )
     };
