@@ -18,24 +18,18 @@ pub fn run_all() -> Result<(), String> {
         "warnings",
     ]))?;
     // The core must build for the MCU in release, with and without defmt.
-    sh(cargo().args([
-        "build",
-        "-p",
-        "controller-core",
-        "--target",
-        "thumbv7em-none-eabihf",
-        "--release",
-    ]))?;
-    sh(cargo().args([
-        "build",
-        "-p",
-        "controller-core",
-        "--target",
-        "thumbv7em-none-eabihf",
-        "--release",
-        "--features",
-        "defmt",
-    ]))?;
+    for features in [&[][..], &["--features", "defmt"][..]] {
+        let mut build = cargo();
+        build.args([
+            "build",
+            "-p",
+            "controller-core",
+            "--target",
+            "thumbv7em-none-eabihf",
+            "--release",
+        ]);
+        sh(build.args(features))?;
+    }
     // Unit, integration, property, fuzz and soak tests, and the doc tests (the README's
     // example included, through the `integration-tests` crate).
     // Property tests draw random states; CI draws the same ones every time (a fixed seed,
