@@ -41,5 +41,5 @@ pub use model::params::{
     ArmGeometry, DynamicParameters, ParameterVector, PhysicalParameters, PARAMETER_COUNT,
 };
 pub use scalar::Real;
-pub use subtask::{AnySubTask, Joint, JointLimitBand, JointTarget, SubTask, ToolOrientation};
+pub use subtask::{AnySubTask, Joint, JointLimitBand, JointTarget, SubTask, ToolOrientation, UnitSubTask};
 pub use trajectory::{AnyTrajectory, Circle, DesiredSample, QuinticMove, Trajectory};

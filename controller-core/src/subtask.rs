@@ -20,12 +20,21 @@ pub trait SubTask<T: Real> {
     /// y_s, J_s and J̇_s at (θ, θ̇); `trig` holds the sines and cosines of θ.
     fn evaluate(&self, theta: &Vector3<T>, theta_dot: &Vector3<T>, trig: &JointTrig<T>) -> SubTaskValue<T>;
 
-    /// `Some(joint)` if J_s = e_joint and J̇_s = 0 at every state (y_s = θ_joint − const):
-    /// the law then uses columns of J and J̇ instead of products with J_s and J̇_s.
+    /// `Some` if y_s = θ_joint − offset, i.e. J_s = e_joint and J̇_s = 0 at every state: the
+    /// law then uses columns of J and J̇ instead of products with J_s and J̇_s.
     #[inline(always)]
-    fn unit_jacobian(&self) -> Option<Joint> {
+    fn unit_jacobian(&self) -> Option<UnitSubTask<T>> {
         None
     }
+}
+
+/// A sub-task y_s = θ_joint − offset (see [`SubTask::unit_jacobian`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct UnitSubTask<T> {
+    /// The joint whose angle y_s is.
+    pub joint: Joint,
+    /// y_s = θ_joint − offset, rad.
+    pub offset: T,
 }
 
 /// A joint of the 3R arm (an enum, so that no index can be out of range).
@@ -103,8 +112,11 @@ impl<T: Real> SubTask<T> for JointTarget<T> {
     }
 
     #[inline(always)]
-    fn unit_jacobian(&self) -> Option<Joint> {
-        Some(self.joint)
+    fn unit_jacobian(&self) -> Option<UnitSubTask<T>> {
+        Some(UnitSubTask {
+            joint: self.joint,
+            offset: self.target,
+        })
     }
 }
 
@@ -191,7 +203,7 @@ impl<T: Real> SubTask<T> for AnySubTask<T> {
     }
 
     #[inline(always)]
-    fn unit_jacobian(&self) -> Option<Joint> {
+    fn unit_jacobian(&self) -> Option<UnitSubTask<T>> {
         match self {
             AnySubTask::JointTarget(s) => s.unit_jacobian(),
             AnySubTask::ToolOrientation(s) => s.unit_jacobian(),

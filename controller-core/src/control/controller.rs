@@ -1,7 +1,7 @@
 //! The stateful controller: one `step` per servo tick (inputs validated, state kept).
 
-use super::config::{ControllerConfig, ModelKnowledge};
-use super::law::{evaluate_for, Evaluation, Flags};
+use super::config::{ControllerConfig, ModelKnowledge, NullSpaceLaw};
+use super::law::{evaluate_for, Evaluation, Flags, Shape};
 use crate::error::{ConfigError, Input, StepError};
 use crate::model::params::ParameterVector;
 use crate::scalar::{all_finite, Real};
@@ -163,16 +163,8 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
         if !all_finite(phi.iter().copied()) {
             return Err(StepError::Numerical);
         }
-        let adaptive = matches!(self.config.model, ModelKnowledge::Adaptive(_));
-        let ev = evaluate_for(
-            &self.config,
-            &self.subtask,
-            phi,
-            theta,
-            theta_dot,
-            desired,
-            adaptive,
-        );
+        let shape = Shape::of(&self.config, &self.subtask);
+        let ev = evaluate_for(&self.config, &self.subtask, phi, theta, theta_dot, desired, shape);
         if all_finite(ev.torque.iter().chain(ev.regressor_transpose_r.iter()).copied()) {
             Ok(ev)
         } else {
@@ -219,10 +211,40 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
         theta_dot: &Vector3<T>,
         desired: &DesiredSample<T>,
     ) -> Result<StepOutput<T>, StepError> {
+        // The configuration's shape picks one compiled copy of the whole step, in which it is
+        // a constant, so that no branch on it is left in the law (firmware-example/bench/LEVERS.md
+        // has the measurements: one copy per sub-task joint as well would save another ~25
+        // instructions for 29 KB more Flash, and was not kept).
+        let shape = Shape::of(&self.config, &self.subtask);
+        match (shape.adaptive, shape.null_space) {
+            (true, NullSpaceLaw::None) => self.step_as::<true, false>(theta, theta_dot, desired),
+            (false, NullSpaceLaw::None) => self.step_as::<false, false>(theta, theta_dot, desired),
+            (true, _) => self.step_as::<true, true>(theta, theta_dot, desired),
+            (false, _) => self.step_as::<false, true>(theta, theta_dot, desired),
+        }
+    }
+
+    /// [`Self::step`] compiled for one shape: the adaptive law or not, with a sub-task or not.
+    #[inline(never)]
+    fn step_as<const ADAPTIVE: bool, const SUBTASK: bool>(
+        &mut self,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<StepOutput<T>, StepError> {
         // φ̂ is finite by construction (checked on every update and in `set_parameters`),
         // so only the inputs and the outputs need checking here.
         self.validate_inputs(theta, theta_dot, desired)?;
-        let adaptive = matches!(self.config.model, ModelKnowledge::Adaptive(_));
+        let runtime = Shape::of(&self.config, &self.subtask);
+        let shape = Shape {
+            adaptive: ADAPTIVE,
+            null_space: if SUBTASK {
+                runtime.null_space
+            } else {
+                NullSpaceLaw::None
+            },
+            unit: if SUBTASK { runtime.unit } else { None },
+        };
         let ev = evaluate_for(
             &self.config,
             &self.subtask,
@@ -230,7 +252,7 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
             theta,
             theta_dot,
             desired,
-            adaptive,
+            shape,
         );
         if !all_finite(ev.torque.iter().copied()) {
             return Err(StepError::Numerical);
@@ -238,7 +260,7 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
         let (torque, saturated) = self.saturate(&ev.torque);
         let mut flags = ev.flags;
         flags.saturated = saturated;
-        if let ModelKnowledge::Adaptive(a) = &self.config.model {
+        if let (true, ModelKnowledge::Adaptive(a)) = (ADAPTIVE, &self.config.model) {
             if saturated && a.freeze_when_saturated {
                 flags.adaptation_limited = true;
             } else {
