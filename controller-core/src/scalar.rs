@@ -102,27 +102,21 @@ pub fn sin_cos_f32(x: f32) -> (f32, f32) {
     const PIO2_HI: f32 = 1.570_312_5;
     const PIO2_MID: f32 = 4.837_513e-4;
     const PIO2_LO: f32 = 7.549_79e-8;
-    let k = round_to_i32(x * TWO_OVER_PI);
-    let kf = k as f32;
+    // k = round(2x/π) by the 1.5·2²³ trick: adding it leaves k in the low mantissa bits
+    // (|2x/π| < 2²² over the range), subtracting it again gives k exactly as a float.
+    const ROUNDER: f32 = 12_582_912.0;
+    let shifted = x * TWO_OVER_PI + ROUNDER;
+    let kf = shifted - ROUNDER;
+    let quadrant = shifted.to_bits() & 3;
     let y = ((x - kf * PIO2_HI) - kf * PIO2_MID) - kf * PIO2_LO;
     let z = y * y;
     let sin_y = y + y * z * (-1.666_665_5e-1 + z * (8.332_161e-3 + z * -1.951_529_6e-4));
     let cos_y = 1.0 - 0.5 * z + z * z * (4.166_664_6e-2 + z * (-1.388_731_6e-3 + z * 2.443_315_7e-5));
-    match k & 3 {
+    match quadrant {
         0 => (sin_y, cos_y),
         1 => (cos_y, -sin_y),
         2 => (-sin_y, -cos_y),
         _ => (-cos_y, sin_y),
-    }
-}
-
-/// Round half away from zero without `libm` (the `as` cast saturates, never panics).
-#[inline]
-fn round_to_i32(v: f32) -> i32 {
-    if v >= 0.0 {
-        (v + 0.5) as i32
-    } else {
-        (v - 0.5) as i32
     }
 }
 
