@@ -19,6 +19,9 @@ pub trait Real: RealField + Copy + PartialOrd {
     fn finite(self) -> bool;
     /// e^x.
     fn exp_fast(self) -> Self;
+    /// `self` clipped to [−limit, limit], and whether it was clipped; `limit` ≥ 0, `self`
+    /// not NaN.
+    fn clip(self, limit: Self) -> (Self, bool);
 }
 
 impl Real for f64 {
@@ -42,6 +45,16 @@ impl Real for f64 {
     fn exp_fast(self) -> f64 {
         libm::exp(self)
     }
+    #[inline(always)]
+    fn clip(self, limit: f64) -> (f64, bool) {
+        if self > limit {
+            (limit, true)
+        } else if self < -limit {
+            (-limit, true)
+        } else {
+            (self, false)
+        }
+    }
 }
 
 impl Real for f32 {
@@ -64,6 +77,17 @@ impl Real for f32 {
     #[inline]
     fn exp_fast(self) -> f32 {
         libm::expf(self)
+    }
+    /// On the bit patterns: for non-negative floats the order of the magnitudes is the
+    /// order of the bits, so one integer compare decides, and the clipped value is the
+    /// limit with the sign of `self` (an M4F has no float min/max instruction).
+    #[inline(always)]
+    fn clip(self, limit: f32) -> (f32, bool) {
+        const SIGN: u32 = 0x8000_0000;
+        let (bits, limit_bits) = (self.to_bits(), limit.to_bits());
+        let over = bits & !SIGN > limit_bits;
+        let out = if over { (bits & SIGN) | limit_bits } else { bits };
+        (f32::from_bits(out), over)
     }
 }
 

@@ -184,18 +184,10 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
     #[inline(always)]
     pub fn saturate(&self, torque: &Vector3<T>) -> (Vector3<T>, bool) {
         let l = &self.config.torque_limit;
-        // Compare and select (`max`/`min` are library calls on an M4F).
-        let clip = |v: T, lim: T| {
-            if v > lim {
-                lim
-            } else if v < -lim {
-                -lim
-            } else {
-                v
-            }
-        };
-        let out = Vector3::new(clip(torque.x, l[0]), clip(torque.y, l[1]), clip(torque.z, l[2]));
-        (out, out != *torque)
+        let (x, clipped_x) = torque.x.clip(l[0]);
+        let (y, clipped_y) = torque.y.clip(l[1]);
+        let (z, clipped_z) = torque.z.clip(l[2]);
+        (Vector3::new(x, y, z), clipped_x | clipped_y | clipped_z)
     }
 
     /// One servo tick: validates the inputs, evaluates the law with the current φ̂, clips τ,
