@@ -153,12 +153,13 @@ bench_fn!(
 macro_rules! bench_step {
     ($name:ident, $index:expr) => {
         bench_fn!(
-            /// One `Controller::step` (validation, law, clip, φ̂ update).
+            /// One `Controller::step` (validation, law, clip, φ̂ update). The inputs are read
+            /// from and the result written into the context, which the optimiser cannot see
+            /// through (the function is called through a pointer from outside), so no
+            /// `black_box` copies are needed: the step writes its result in place.
             $name, |c| {
-                let [theta, theta_dot] = [black_box(&c.theta), black_box(&c.theta_dot)];
-                let desired = black_box(&c.desired);
                 if let (Some(ctrl), Some(out)) = (c.controllers.get_mut($index), c.step_out.get_mut($index)) {
-                    *out = black_box(ctrl.step(theta, theta_dot, desired));
+                    *out = ctrl.step(&c.theta, &c.theta_dot, &c.desired);
                 }
             }
         );
