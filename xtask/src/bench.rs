@@ -29,7 +29,7 @@ const MACHINES: [(&str, &str, &str); 2] = [
 ];
 
 /// Function key, firmware symbol, what it measures. Every key must be in the JSON.
-const FUNCTIONS: [(&str, &str, &str); 17] = [
+const FUNCTIONS: [(&str, &str, &str); 18] = [
     (
         "joint_trig",
         "bench_joint_trig",
@@ -39,6 +39,11 @@ const FUNCTIONS: [(&str, &str, &str); 17] = [
         "joint_trig_libm",
         "bench_joint_trig_libm",
         "the same with the `libm` crate's `sinf`/`cosf` (lever comparison)",
+    ),
+    (
+        "joint_trig_micromath",
+        "bench_joint_trig_micromath",
+        "the same with `micromath`'s `sin`/`cos` (lever comparison; ~2e-3 error)",
     ),
     (
         "kinematics",

@@ -96,6 +96,20 @@ bench_fn!(
 );
 
 bench_fn!(
+    /// The same twelve values with `micromath`'s approximations (the cheap lever the issue
+    /// names; its accuracy is measured by `tests/micromath_accuracy.rs`).
+    bench_joint_trig_micromath, |c| {
+        use micromath::F32Ext;
+        let t = black_box(&c.theta);
+        c.trig = black_box(JointTrig::from_sin_cos(
+            (F32Ext::sin(t.x), F32Ext::cos(t.x)),
+            (F32Ext::sin(t.y), F32Ext::cos(t.y)),
+            (F32Ext::sin(t.z), F32Ext::cos(t.z)),
+        ));
+    }
+);
+
+bench_fn!(
     /// x, J and J̇.
     bench_kinematics, |c| {
         c.kin = black_box(Kinematics::new(&c.config.geometry, black_box(&c.trig), black_box(&c.theta_dot)));
@@ -181,9 +195,10 @@ bench_fn!(
 );
 
 /// Measured functions: report key and entry point.
-const BENCHES: [(&str, Bench); 11] = [
+const BENCHES: [(&str, Bench); 12] = [
     ("joint_trig", bench_joint_trig),
     ("joint_trig_libm", bench_joint_trig_libm),
+    ("joint_trig_micromath", bench_joint_trig_micromath),
     ("kinematics", bench_kinematics),
     ("pseudo_inverse", bench_pseudo_inverse),
     (
