@@ -3,7 +3,7 @@
 use super::config::{ControllerConfig, ModelKnowledge, NullSpaceLaw};
 use super::law::{evaluate_for, Evaluation, Flags, Shape};
 use crate::error::{ConfigError, Input, StepError};
-use crate::model::params::ParameterVector;
+use crate::model::params::{ParameterVector, PARAMETER_COUNT};
 use crate::scalar::{all_finite, Real};
 use crate::subtask::SubTask;
 use crate::trajectory::{DesiredSample, Trajectory};
@@ -256,16 +256,35 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
             if saturated && a.freeze_when_saturated {
                 flags.adaptation_limited = true;
             } else {
-                let mut next = self.parameters + self.gamma_dt.component_mul(&ev.regressor_transpose_r);
-                if let Some(b) = &a.bounds {
-                    let clipped = next.sup(&b.lower).inf(&b.upper);
-                    flags.adaptation_limited = clipped != next;
-                    next = clipped;
+                // One pass per component, straight-line after unrolling; the Σ x·0 finiteness
+                // check of `all_finite` rides along.
+                // On plain arrays: nalgebra's strided iterators are not unrolled reliably.
+                let mut next: [T; PARAMETER_COUNT] = self.parameters.into();
+                let gamma_dt: [T; PARAMETER_COUNT] = self.gamma_dt.into();
+                let direction: [T; PARAMETER_COUNT] = ev.regressor_transpose_r.into();
+                let mut finite = T::zero();
+                for ((x, g), y) in next.iter_mut().zip(gamma_dt).zip(direction) {
+                    *x += g * y;
+                    finite += *x * T::zero();
                 }
-                if !all_finite(next.iter().copied()) {
+                if finite != T::zero() {
                     return Err(StepError::Numerical);
                 }
-                self.parameters = next;
+                if let Some(b) = &a.bounds {
+                    let (lower, upper): ([T; PARAMETER_COUNT], [T; PARAMETER_COUNT]) =
+                        (b.lower.into(), b.upper.into());
+                    for ((x, lo), hi) in next.iter_mut().zip(lower).zip(upper) {
+                        flags.adaptation_limited |= (*x < lo) | (*x > hi);
+                        *x = if *x < lo {
+                            lo
+                        } else if *x > hi {
+                            hi
+                        } else {
+                            *x
+                        };
+                    }
+                }
+                self.parameters = ParameterVector::from(next);
             }
         }
         Ok(StepOutput {
