@@ -43,7 +43,7 @@ const FUNCTIONS: [(&str, &str, &str); 18] = [
     (
         "joint_trig_micromath",
         "bench_joint_trig_micromath",
-        "the same with `micromath`'s `sin`/`cos` (lever comparison; ~2e-3 error)",
+        "the same with `micromath`'s `sin`/`cos` (lever comparison; max error 1.1e-3)",
     ),
     (
         "kinematics",
