@@ -109,7 +109,7 @@ pub const SIN_COS_F32_RANGE: f32 = 8192.0;
 
 /// Bound on the absolute error of [`sin_cos_f32`] against f64 `libm` over
 /// |x| ≤ [`SIN_COS_F32_RANGE`], checked by test `sin_cos_f32_accuracy` at 600 000 points
-/// (measured maximum 8.6e-8, i.e. below 1 ulp of 1.0 = 1.19e-7).
+/// (measured maximum 9.2e-8, i.e. below 1 ulp of 1.0 = 1.19e-7).
 pub const SIN_COS_F32_MAX_ERROR: f32 = 1.0e-7;
 
 /// Single-precision `(sin x, cos x)`.
@@ -135,7 +135,7 @@ pub fn sin_cos_f32(x: f32) -> (f32, f32) {
     let y = ((x - kf * PIO2_HI) - kf * PIO2_MID) - kf * PIO2_LO;
     let z = y * y;
     let sin_y = y + y * z * (-1.666_665_5e-1 + z * (8.332_161e-3 + z * -1.951_529_6e-4));
-    let cos_y = 1.0 + z * (-0.5 + z * (4.166_664_6e-2 + z * (-1.388_731_6e-3 + z * 2.443_315_7e-5)));
+    let cos_y = 1.0 - 0.5 * z + z * z * (4.166_664_6e-2 + z * (-1.388_731_6e-3 + z * 2.443_315_7e-5));
     match quadrant {
         0 => (sin_y, cos_y),
         1 => (cos_y, -sin_y),

@@ -178,7 +178,10 @@ impl<PWM: SetDutyCycle, DIR: OutputPin, EN: OutputPin> Motor<PWM, DIR, EN> {
     pub fn apply(&mut self, torque: f32, velocity: f32) -> Result<MotorCommand, MotorErrorOf<PWM, DIR, EN>> {
         let (duty, current, limited) = self.config.duty_for(torque, velocity);
         let max = self.pwm.max_duty_cycle();
-        let compare = (duty.abs() * f32::from(max) + 0.5).min(f32::from(max)) as u16;
+        // Compare and select: `f32::min` is a library call (`fminf`) on an M4F. The `as`
+        // cast saturates (and maps NaN to 0), so no value can panic here.
+        let (scaled, full) = (duty.abs() * f32::from(max) + 0.5, f32::from(max));
+        let compare = if scaled > full { full } else { scaled } as u16;
         if duty >= 0.0 {
             self.dir.set_high().map_err(MotorError::Direction)?;
         } else {

@@ -211,6 +211,9 @@ fn a_burst_of_dropped_frames_moves_the_arm_less_than_10_um() {
     // max_consecutive_bad_frames − 1 = 4 frames in a row lost on joint 1 (0.4 ms blind).
     // Measured: 0.26 µm from the fault-free arm within 0.1 s, 3.0 µm later (the adaptive
     // estimate took a slightly different path); the tracking error itself is 0.2 mm.
+    // The 2 s figure is at the scale of one encoder count at the tip (6–13 µm) and so
+    // sensitive to rounding: a cos polynomial rearranged at the 1e-8 level once moved it to
+    // 14.9 µm (0.75 µm within 0.1 s) — see firmware-example/bench/LEVERS.md, row 8.
     let r = reference(12.0);
     let mut h = hil(config(), 0);
     let n = u32::from(h.servo.config().max_consecutive_bad_frames) - 1;
