@@ -259,3 +259,76 @@ fn runtime_torque_limit_clips_and_bad_limits_are_refused() {
     assert!(out.flags.saturated);
     assert!(out.torque.x.abs() <= 0.2 && out.torque.y.abs() <= 0.3 && out.torque.z.abs() <= 0.4);
 }
+
+#[test]
+fn inputs_at_the_range_limits_are_decided_exactly() {
+    // Ranges small enough that ordinary values reach them; the fast path of the validation
+    // (Σ (v/L)² ≤ ½) never decides here, the exact check does.
+    let mut config = ControllerConfig::paper_adaptive(1e-4);
+    config.max_abs_joint_angle = 2.0;
+    config.max_joint_velocity = 1.0;
+    config.max_desired_position = 1.5;
+    config.max_desired_velocity = 0.5;
+    config.max_desired_acceleration = 3.0;
+    let c = Controller::new(config, paper_subtask()).expect("valid");
+    let q = Vector3::new(0.1, 0.5, 1.5);
+    let qd = Vector3::new(0.1, -0.2, 0.3);
+    let d = DesiredSample {
+        position: Vector2::new(1.0, 0.3),
+        velocity: Vector2::new(0.1, 0.2),
+        acceleration: Vector2::new(1.0, -1.0),
+    };
+    assert_eq!(c.validate_inputs(&q, &qd, &d), Ok(()));
+    // Every value at 0.7 of its limit: each inside, Σ (v/L)² > ½.
+    let all = |f: f64| {
+        let dir = Vector2::new(0.6, 0.8);
+        let desired = DesiredSample {
+            position: dir * (1.5 * f),
+            velocity: dir * (0.5 * f),
+            acceleration: dir * (3.0 * f),
+        };
+        c.validate_inputs(&Vector3::repeat(2.0 * f), &Vector3::repeat(f), &desired)
+    };
+    assert_eq!(all(0.7), Ok(()));
+    assert_eq!(all(1.0 - 1e-12), Ok(()));
+    assert_eq!(all(1.0 + 1e-12), Err(StepError::OutOfRange(Input::JointPosition)));
+    for (inside, outside) in [(1.0 - 1e-12, 1.0 + 1e-12)] {
+        for slot in 0..3 {
+            let mut a = q;
+            a[slot] = -2.0 * inside;
+            assert_eq!(c.validate_inputs(&a, &qd, &d), Ok(()));
+            a[slot] = -2.0 * outside;
+            assert_eq!(
+                c.validate_inputs(&a, &qd, &d),
+                Err(StepError::OutOfRange(Input::JointPosition))
+            );
+            let mut v = qd;
+            v[slot] = inside;
+            assert_eq!(c.validate_inputs(&q, &v, &d), Ok(()));
+            v[slot] = outside;
+            assert_eq!(
+                c.validate_inputs(&q, &v, &d),
+                Err(StepError::OutOfRange(Input::JointVelocity))
+            );
+        }
+        let unit = Vector2::new(0.8, -0.6);
+        for (field, limit, input) in [
+            (0, 1.5, Input::DesiredPosition),
+            (1, 0.5, Input::DesiredVelocity),
+            (2, 3.0, Input::DesiredAcceleration),
+        ] {
+            let with = |scale: f64| {
+                let mut s = d;
+                let v = unit * (limit * scale);
+                match field {
+                    0 => s.position = v,
+                    1 => s.velocity = v,
+                    _ => s.acceleration = v,
+                }
+                c.validate_inputs(&q, &qd, &s)
+            };
+            assert_eq!(with(inside), Ok(()), "{input:?}");
+            assert_eq!(with(outside), Err(StepError::OutOfRange(input)));
+        }
+    }
+}

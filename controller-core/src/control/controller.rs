@@ -35,6 +35,8 @@ pub struct Controller<T: Real, S> {
     parameters: ParameterVector<T>,
     /// Γ T_s, the per-sample gain of the discrete update (zero for the exact-model law).
     gamma_dt: ParameterVector<T>,
+    /// 1/L² for the input ranges L of the configuration (angle, joint speed, x_d, ẋ_d, ẍ_d).
+    range_weights: [T; 5],
 }
 
 impl<T: Real, S: SubTask<T>> Controller<T, S> {
@@ -45,11 +47,20 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
             ModelKnowledge::Exact(p) => (p.to_vector(), ParameterVector::zeros()),
             ModelKnowledge::Adaptive(a) => (a.initial_estimate, a.gamma * config.sample_period),
         };
+        let range_weights = [
+            config.max_abs_joint_angle,
+            config.max_joint_velocity,
+            config.max_desired_position,
+            config.max_desired_velocity,
+            config.max_desired_acceleration,
+        ]
+        .map(|l| T::one() / (l * l));
         Ok(Self {
             config,
             subtask,
             parameters,
             gamma_dt,
+            range_weights,
         })
     }
 
@@ -106,17 +117,17 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
         desired: &DesiredSample<T>,
     ) -> Result<(), StepError> {
         let c = &self.config;
-        // Fast path: one compare per value (a NaN fails every compare). Only when it fails
-        // does the slow path below work out which input to name.
-        let inside =
-            |v: &Vector3<T>, limit: T| (v.x.abs() <= limit) & (v.y.abs() <= limit) & (v.z.abs() <= limit);
-        let inside2 = |v: &Vector2<T>, limit: T| v.norm_squared() <= limit * limit;
-        if inside(theta, c.max_abs_joint_angle)
-            & inside(theta_dot, c.max_joint_velocity)
-            & inside2(&desired.position, c.max_desired_position)
-            & inside2(&desired.velocity, c.max_desired_velocity)
-            & inside2(&desired.acceleration, c.max_desired_acceleration)
-        {
+        // Fast path: every |vᵢ| ≤ L holds if Σ (vᵢ/L)² ≤ 1 over all the inputs; with ½ as
+        // the threshold no rounding can let a value past its limit. One compare (false for
+        // NaN and ∞); the ranges are wide, so it holds in normal operation. Only when it
+        // fails does the exact check below decide, and name the input.
+        let [w_angle, w_speed, w_position, w_velocity, w_acceleration] = self.range_weights;
+        let load = theta.norm_squared() * w_angle
+            + theta_dot.norm_squared() * w_speed
+            + desired.position.norm_squared() * w_position
+            + desired.velocity.norm_squared() * w_velocity
+            + desired.acceleration.norm_squared() * w_acceleration;
+        if load <= T::lit(0.5) {
             return Ok(());
         }
         let within = |v: &Vector3<T>, limit: T, input: Input| {
