@@ -2,7 +2,8 @@
 //! not, with a sub-task or not), and the law one copy of the null-space input per joint of a
 //! joint target. Every copy must compute what the law computes with the shape read at run
 //! time (`evaluate_with`, then the clip and the Euler update by hand), and a joint target
-//! must give what the same sub-task gives through the general products.
+//! must give what the same sub-task gives through the general products (the J_s = eᵢ
+//! shortcut of the law, for every joint and both sub-task laws).
 
 use controller_core::model::trig::JointTrig;
 use controller_core::subtask::SubTaskValue;

@@ -82,16 +82,17 @@ bench_fn!(
     }
 );
 
+/// The twelve values of [`JointTrig`] from another `(sin, cos)` of the three joint angles.
+#[inline(always)]
+fn trig_with(theta: &Vector3<f32>, sin_cos: impl Fn(f32) -> (f32, f32)) -> JointTrig<f32> {
+    JointTrig::from_sin_cos(sin_cos(theta.x), sin_cos(theta.y), sin_cos(theta.z))
+}
+
 bench_fn!(
     /// The same twelve values with the `libm` crate's `sinf`/`cosf` (the lever the core's
     /// own single-precision kernel replaces).
     bench_joint_trig_libm, |c| {
-        let t = black_box(&c.theta);
-        c.trig = black_box(JointTrig::from_sin_cos(
-            (libm::sinf(t.x), libm::cosf(t.x)),
-            (libm::sinf(t.y), libm::cosf(t.y)),
-            (libm::sinf(t.z), libm::cosf(t.z)),
-        ));
+        c.trig = black_box(trig_with(black_box(&c.theta), |x| (libm::sinf(x), libm::cosf(x))));
     }
 );
 
@@ -100,12 +101,7 @@ bench_fn!(
     /// names; its accuracy is measured by `tests/micromath_accuracy.rs`).
     bench_joint_trig_micromath, |c| {
         use micromath::F32Ext;
-        let t = black_box(&c.theta);
-        c.trig = black_box(JointTrig::from_sin_cos(
-            (F32Ext::sin(t.x), F32Ext::cos(t.x)),
-            (F32Ext::sin(t.y), F32Ext::cos(t.y)),
-            (F32Ext::sin(t.z), F32Ext::cos(t.z)),
-        ));
+        c.trig = black_box(trig_with(black_box(&c.theta), |x| (F32Ext::sin(x), F32Ext::cos(x))));
     }
 );
 
