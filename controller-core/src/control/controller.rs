@@ -238,6 +238,7 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
         // φ̂ is finite by construction (checked on every update and in `set_parameters`),
         // so only the inputs and the outputs need checking here.
         self.validate_inputs(theta, theta_dot, desired)?;
+        // Read again rather than passed from `step` (a few loads; passing it cost 17).
         let runtime = Shape::of(&self.config, &self.subtask);
         let shape = Shape {
             adaptive: ADAPTIVE,
@@ -257,7 +258,7 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
             desired,
             shape,
         );
-        if !all_finite(ev.torque.iter().copied()) {
+        if !all_finite(<[T; 3]>::from(ev.torque)) {
             return Err(StepError::Numerical);
         }
         let (torque, saturated) = self.saturate(&ev.torque);
@@ -267,9 +268,8 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
             if saturated && a.freeze_when_saturated {
                 flags.adaptation_limited = true;
             } else {
-                // One pass per component, straight-line after unrolling; the Σ x·0 finiteness
-                // check of `all_finite` rides along.
-                // On plain arrays: nalgebra's strided iterators are not unrolled reliably.
+                // One pass over plain arrays (nalgebra's strided iterators are not reliably
+                // unrolled), with the Σ x·0 finiteness check of `all_finite` riding along.
                 let mut next: [T; PARAMETER_COUNT] = self.parameters.into();
                 let gamma_dt: [T; PARAMETER_COUNT] = self.gamma_dt.into();
                 let direction: [T; PARAMETER_COUNT] = ev.regressor_transpose_r.into();
