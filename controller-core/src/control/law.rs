@@ -197,13 +197,13 @@ fn null_space_input<T: Real, S: SubTask<T>>(
     pinv_u: &Vector3<T>,
     d_pinv_u: &Vector3<T>,
 ) -> NullSpaceInput<T> {
-    let z = ZeroOrder {
+    let z = ProductInputs {
         theta,
         theta_dot,
         pinv_u,
         d_pinv_u,
     };
-    match (law, unit) {
+    match (law, unit.map(|u| (u.joint, u.offset))) {
         (NullSpaceLaw::None, _) => NullSpaceInput {
             h: Vector3::zeros(),
             h_dot: Vector3::zeros(),
@@ -212,27 +212,15 @@ fn null_space_input<T: Real, S: SubTask<T>>(
             degenerate: false,
         },
         // One copy per joint, so that every selection by the joint is a constant.
-        (
-            _,
-            Some(UnitSubTask {
-                joint: Joint::First,
-                offset,
-            }),
-        ) => unit_null_space(config, law, Joint::First, offset, kin, pinv, &z),
-        (
-            _,
-            Some(UnitSubTask {
-                joint: Joint::Second,
-                offset,
-            }),
-        ) => unit_null_space(config, law, Joint::Second, offset, kin, pinv, &z),
-        (
-            _,
-            Some(UnitSubTask {
-                joint: Joint::Third,
-                offset,
-            }),
-        ) => unit_null_space(config, law, Joint::Third, offset, kin, pinv, &z),
+        (_, Some((Joint::First, offset))) => {
+            unit_null_space(config, law, Joint::First, offset, kin, pinv, &z)
+        }
+        (_, Some((Joint::Second, offset))) => {
+            unit_null_space(config, law, Joint::Second, offset, kin, pinv, &z)
+        }
+        (_, Some((Joint::Third, offset))) => {
+            unit_null_space(config, law, Joint::Third, offset, kin, pinv, &z)
+        }
         (_, None) => {
             let st = subtask.evaluate(theta, theta_dot, trig);
             let js = &st.jacobian;
@@ -252,7 +240,7 @@ fn null_space_input<T: Real, S: SubTask<T>>(
 }
 
 /// θ, θ̇, J⁺u and d(J⁺u)/dt, which every sub-task product starts from.
-struct ZeroOrder<'a, T: Real> {
+struct ProductInputs<'a, T: Real> {
     theta: &'a Vector3<T>,
     theta_dot: &'a Vector3<T>,
     pinv_u: &'a Vector3<T>,
@@ -280,7 +268,7 @@ fn unit_null_space<T: Real>(
     offset: T,
     kin: &Kinematics<T>,
     pinv: &PseudoInverse<T>,
-    z: &ZeroOrder<'_, T>,
+    z: &ProductInputs<'_, T>,
 ) -> NullSpaceInput<T> {
     let jv = joint.column_of(&kin.jacobian);
     let jv_dot = joint.column_of(&kin.jacobian_dot);
