@@ -30,6 +30,7 @@ pub trait SubTask<T: Real> {
 
 /// A sub-task y_s = θ_joint − offset (see [`SubTask::unit_jacobian`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct UnitSubTask<T> {
     /// The joint whose angle y_s is.
     pub joint: Joint,
