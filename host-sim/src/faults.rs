@@ -340,6 +340,24 @@ mod tests {
         e[0].hypot(e[1])
     }
 
+    /// Largest ‖e‖ over the samples with t in `window`.
+    fn max_error(s: &[Sample], window: impl core::ops::RangeBounds<f64>) -> f64 {
+        s.iter()
+            .filter(|x| window.contains(&x.t))
+            .map(|x| norm(x.e))
+            .fold(0.0, f64::max)
+    }
+
+    /// The clean and the faulted run for `duration` s, the largest deviation of the tip after
+    /// `t0`, and the time from which it stays within 10 % of that.
+    fn versus_clean(duration: f64, faults: FaultSpec, t0: f64) -> (Vec<Sample>, Vec<Sample>, f64, f64) {
+        let clean = samples(&scenario(duration, None));
+        let fault = samples(&scenario(duration, Some(faults)));
+        let dev = max_deviation(&fault, &clean, t0, duration);
+        let back = recovered_at(&fault, &clean, t0, 0.1 * dev);
+        (clean, fault, dev, back)
+    }
+
     /// Largest ‖e_fault(t) − e_clean(t)‖ (how far the fault moved the tip) over t ∈ [t0, t1].
     fn max_deviation(fault: &[Sample], clean: &[Sample], t0: f64, t1: f64) -> f64 {
         fault
@@ -404,21 +422,13 @@ mod tests {
             ..FaultSpec::default()
         };
         let s = samples(&scenario(35.0, Some(faults)));
-        let peak = s
-            .iter()
-            .filter(|x| x.t >= 25.0)
-            .map(|x| norm(x.e))
-            .fold(0.0, f64::max);
+        let peak = max_error(&s, 25.0..);
         let back = s
             .iter()
             .filter(|x| x.t >= 25.0 && norm(x.e) >= 5e-4)
             .map(|x| x.t)
             .fold(25.0, f64::max);
-        let before = s
-            .iter()
-            .filter(|x| (20.0..25.0).contains(&x.t))
-            .map(|x| norm(x.e))
-            .fold(0.0, f64::max);
+        let before = max_error(&s, 20.0..25.0);
         eprintln!(
             "payload step: max ‖e‖ over [20, 25) s = {before:.3e} m, peak after = {peak:.3e} m, \
              last ‖e‖ ≥ 0.5 mm at {back:.3} s"
@@ -439,10 +449,7 @@ mod tests {
             }),
             ..FaultSpec::default()
         };
-        let clean = samples(&scenario(7.0, None));
-        let fault = samples(&scenario(7.0, Some(faults)));
-        let dev = max_deviation(&fault, &clean, 5.0, 7.0);
-        let back = recovered_at(&fault, &clean, 5.0, 0.1 * dev);
+        let (_, _, dev, back) = versus_clean(7.0, faults, 5.0);
         eprintln!("dropped sample: max deviation {dev:.3e} m, within 10 % of it from {back:.4} s");
         assert!(dev > 0.0, "the fault must be injected");
         assert!(dev < 1e-7, "deviation {dev} m");
@@ -461,11 +468,7 @@ mod tests {
             ..FaultSpec::default()
         };
         let s = samples(&scenario(20.0, Some(faults)));
-        let late = s
-            .iter()
-            .filter(|x| x.t >= 10.0)
-            .map(|x| norm(x.e))
-            .fold(0.0, f64::max);
+        let late = max_error(&s, 10.0..);
         eprintln!("every 10th sample dropped: max ‖e‖ over [10, 20] s = {late:.3e} m");
         assert!(late < 3e-4, "{late} m");
     }
@@ -482,20 +485,13 @@ mod tests {
             }],
             ..FaultSpec::default()
         };
-        let clean = samples(&scenario(7.0, None));
-        let fault = samples(&scenario(7.0, Some(faults)));
-        let dev = max_deviation(&fault, &clean, 5.0, 7.0);
-        let back = recovered_at(&fault, &clean, 5.0, 0.1 * dev);
+        let (clean, fault, dev, back) = versus_clean(7.0, faults, 5.0);
         let below = fault
             .iter()
             .filter(|x| x.t >= 5.0 && norm(x.e) >= 3e-4)
             .map(|x| x.t)
             .fold(5.0, f64::max);
-        let clean_max = clean
-            .iter()
-            .filter(|x| x.t >= 5.0)
-            .map(|x| norm(x.e))
-            .fold(0.0, f64::max);
+        let clean_max = max_error(&clean, 5.0..);
         eprintln!(
             "corrupt sample: max deviation {dev:.3e} m, within 10 % of it from {back:.4} s; \
              ‖e‖ last ≥ 0.3 mm at {below:.4} s (clean max over [5, 7] s {clean_max:.3e} m)"
@@ -515,10 +511,7 @@ mod tests {
             }),
             ..FaultSpec::default()
         };
-        let clean = samples(&scenario(8.0, None));
-        let fault = samples(&scenario(8.0, Some(faults)));
-        let dev = max_deviation(&fault, &clean, 5.0, 8.0);
-        let back = recovered_at(&fault, &clean, 5.0, 0.1 * dev);
+        let (_, _, dev, back) = versus_clean(8.0, faults, 5.0);
         eprintln!("missed deadline: max deviation {dev:.3e} m, within 10 % of it from {back:.4} s");
         assert!(dev > 0.0, "the fault must be injected");
         assert!(dev < 2e-7, "deviation {dev} m");
@@ -537,11 +530,7 @@ mod tests {
             ..FaultSpec::default()
         };
         let s = samples(&scenario(20.0, Some(faults)));
-        let late = s
-            .iter()
-            .filter(|x| x.t >= 10.0)
-            .map(|x| norm(x.e))
-            .fold(0.0, f64::max);
+        let late = max_error(&s, 10.0..);
         eprintln!("every 2nd deadline missed: max ‖e‖ over [10, 20] s = {late:.3e} m");
         assert!(late < 3e-4, "{late} m");
     }
@@ -558,11 +547,7 @@ mod tests {
             seed: 3,
         });
         let r = samples(&s);
-        let late = r
-            .iter()
-            .filter(|x| x.t >= 10.0)
-            .map(|x| norm(x.e))
-            .fold(0.0, f64::max);
+        let late = max_error(&r, 10.0..);
         eprintln!("14-bit encoder + 0.01 rad/s noise: max ‖e‖ over [10, 20] s = {late:.3e} m");
         assert!(late < 1e-3, "{late} m");
     }
