@@ -263,6 +263,37 @@ fn new_ctx() -> Option<Ctx> {
     })
 }
 
+/// Two timed runs and a stack measurement of `function` at state `state`, each after
+/// `setup`, printed as one `case` record.
+fn measure(
+    counter: &Counter,
+    c: &mut Ctx,
+    raw: *mut c_void,
+    (key, function): (&str, Bench),
+    state: usize,
+    mut setup: impl FnMut(&mut Ctx) -> Result<(), &'static str>,
+) -> Result<(), &'static str> {
+    setup(c)?;
+    let [a0, a1] = counter.timed(function, raw);
+    setup(c)?;
+    let [b0, b1] = counter.timed(function, raw);
+    setup(c)?;
+    let stack = harness::stack_high_water(function, raw);
+    let (key, suffix) = report_key(key, state);
+    hprintln!(
+        "case {}{} {} {} {} {} {} {}",
+        key,
+        suffix,
+        state,
+        a0,
+        a1,
+        b0,
+        b1,
+        stack
+    );
+    Ok(())
+}
+
 fn run() -> Result<(), &'static str> {
     let counter = Counter::start();
     if cfg!(feature = "profile") {
@@ -296,52 +327,21 @@ fn run() -> Result<(), &'static str> {
     let raw = (&raw mut c).cast::<c_void>();
     for (i, _) in STATES.iter().enumerate() {
         for (key, f) in BENCHES {
-            prepare(&mut c, i);
-            let [a0, a1] = counter.timed(f, raw);
-            prepare(&mut c, i);
-            let [b0, b1] = counter.timed(f, raw);
-            prepare(&mut c, i);
-            let stack = harness::stack_high_water(f, raw);
-            let (key, suffix) = report_key(key, i);
-            hprintln!(
-                "case {}{} {} {} {} {} {} {}",
-                key,
-                suffix,
-                i,
-                a0,
-                a1,
-                b0,
-                b1,
-                stack
-            );
+            measure(&counter, &mut c, raw, (key, f), i, |c| {
+                prepare(c, i);
+                Ok(())
+            })?;
         }
         // The servo loop: a fresh, warmed-up loop for each of the three runs.
         let s = STATES.get(i).ok_or("state")?;
-        let servo_run = |c: &mut Ctx| -> Result<(), &'static str> {
+        let servo = ("servo_loop_iteration", bench_servo_loop_iteration as Bench);
+        measure(&counter, &mut c, raw, servo, i, |c| {
             c.servo = Some(servo::prepared(s)?);
             Ok(())
-        };
-        servo_run(&mut c)?;
-        let [a0, a1] = counter.timed(bench_servo_loop_iteration, raw);
-        servo_run(&mut c)?;
-        let [b0, b1] = counter.timed(bench_servo_loop_iteration, raw);
-        servo_run(&mut c)?;
-        let stack = harness::stack_high_water(bench_servo_loop_iteration, raw);
+        })?;
         if !matches!(c.servo_out, Some(Ok(_))) {
             return Err("the measured servo tick did not run the controller");
         }
-        let (key, suffix) = report_key("servo_loop_iteration", i);
-        hprintln!(
-            "case {}{} {} {} {} {} {} {}",
-            key,
-            suffix,
-            i,
-            a0,
-            a1,
-            b0,
-            b1,
-            stack
-        );
         // The f32 torques of the last run against the f64 controller at the same state.
         prepare(&mut c, i);
         for (k, kind) in StepKind::ALL.into_iter().enumerate() {
