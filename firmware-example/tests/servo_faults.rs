@@ -21,9 +21,12 @@ fn rig() -> Rig<f64> {
     }
 }
 
-fn build<R: Trajectory<f32>>(config: ServoConfig, trajectory: R) -> (Servo<R>, Rig<f64>) {
-    let rig = rig();
-    let mut servo = ServoLoop::new(
+/// The servo loop on simulated encoders and motors, with the paper's sub-task θ₂ → 1.
+fn construct<R: Trajectory<f32>>(
+    config: ServoConfig,
+    trajectory: R,
+) -> Result<Servo<R>, firmware_example::ConfigureError> {
+    ServoLoop::new(
         config,
         AnySubTask::JointTarget(JointTarget {
             joint: Joint::Second,
@@ -33,7 +36,11 @@ fn build<R: Trajectory<f32>>(config: ServoConfig, trajectory: R) -> (Servo<R>, R
         sim_encoders(board::encoder()),
         sim_motors(board::motor(), board::PWM_MAX),
     )
-    .unwrap();
+}
+
+fn build<R: Trajectory<f32>>(config: ServoConfig, trajectory: R) -> (Servo<R>, Rig<f64>) {
+    let rig = rig();
+    let mut servo = construct(config, trajectory).unwrap();
     rig.sense(servo.encoders_mut());
     (servo, rig)
 }
@@ -246,31 +253,13 @@ fn limits_are_validated_at_construction() {
     ] {
         let mut config = board::servo_config(10_000.0, 1000, ActuationDelay::None);
         f(&mut config);
-        let r = ServoLoop::new(
-            config,
-            AnySubTask::JointTarget(JointTarget {
-                joint: Joint::Second,
-                target: 1.0,
-            }),
-            Circle::paper(),
-            sim_encoders(board::encoder()),
-            sim_motors(board::motor(), board::PWM_MAX),
-        );
+        let r = construct(config, Circle::paper());
         assert_eq!(r.err(), Some(firmware_example::ConfigureError::Limits));
     }
     // The observer must fit the rate: b·T_s ≤ 0.5.
     let mut config = board::servo_config(10_000.0, 1000, ActuationDelay::None);
     config.velocity_bandwidth = 6000.0;
-    let r = ServoLoop::new(
-        config,
-        AnySubTask::JointTarget(JointTarget {
-            joint: Joint::Second,
-            target: 1.0,
-        }),
-        Circle::paper(),
-        sim_encoders(board::encoder()),
-        sim_motors(board::motor(), board::PWM_MAX),
-    );
+    let r = construct(config, Circle::paper());
     assert!(matches!(
         r.err(),
         Some(firmware_example::ConfigureError::Velocity(_))
