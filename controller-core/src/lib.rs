@@ -24,6 +24,7 @@
 
 pub mod control;
 pub mod error;
+pub mod joint;
 pub mod linalg;
 pub mod model;
 pub mod scalar;

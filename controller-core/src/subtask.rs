@@ -1,5 +1,6 @@
 //! Sub-tasks y_s(θ) for the redundant degree of freedom (eqs. 20–21), behind a trait.
 
+pub use crate::joint::Joint;
 use crate::model::trig::JointTrig;
 use crate::scalar::Real;
 use nalgebra::Vector3;
@@ -36,61 +37,6 @@ pub struct UnitSubTask<T> {
     pub joint: Joint,
     /// y_s = θ_joint − offset, rad.
     pub offset: T,
-}
-
-/// A joint of the 3R arm (an enum, so that no index can be out of range).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub enum Joint {
-    /// Joint 1 (shoulder).
-    First,
-    /// Joint 2 (elbow).
-    Second,
-    /// Joint 3 (wrist).
-    Third,
-}
-
-impl Joint {
-    /// The unit vector eᵢ of this joint.
-    pub fn unit<T: Real>(self) -> Vector3<T> {
-        match self {
-            Joint::First => Vector3::x(),
-            Joint::Second => Vector3::y(),
-            Joint::Third => Vector3::z(),
-        }
-    }
-
-    /// Column i of a 2×3 matrix (J or J̇: what J eᵢ selects).
-    #[inline(always)]
-    pub fn column_of<T: Real>(self, m: &nalgebra::Matrix2x3<T>) -> nalgebra::Vector2<T> {
-        match self {
-            Joint::First => nalgebra::Vector2::new(m.m11, m.m21),
-            Joint::Second => nalgebra::Vector2::new(m.m12, m.m22),
-            Joint::Third => nalgebra::Vector2::new(m.m13, m.m23),
-        }
-    }
-
-    /// v with `delta` added to component i.
-    #[inline(always)]
-    pub fn add_to<T: Real>(self, v: &Vector3<T>, delta: T) -> Vector3<T> {
-        let mut out = *v;
-        match self {
-            Joint::First => out.x += delta,
-            Joint::Second => out.y += delta,
-            Joint::Third => out.z += delta,
-        }
-        out
-    }
-
-    /// θᵢ.
-    #[inline(always)]
-    pub fn of<T: Real>(self, v: &Vector3<T>) -> T {
-        match self {
-            Joint::First => v.x,
-            Joint::Second => v.y,
-            Joint::Third => v.z,
-        }
-    }
 }
 
 /// y_s = θᵢ − θᵢ* (the paper's sub-task (49) is `JointTarget { joint: Second, target: 1.0 }`).
