@@ -12,6 +12,7 @@
 //! | (20), (21), (49): y_s, J_s | [`subtask`] |
 //! | Section V desired circle | [`trajectory`] |
 //! | sampled-data stability of K_r vs T_s (not in the paper) | [`stability`] |
+//! | identification: filtered regressor, recursive least squares, composite term, excitation (not in the paper) | [`identification`] |
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
@@ -24,6 +25,7 @@
 
 pub mod control;
 pub mod error;
+pub mod identification;
 pub mod joint;
 pub mod linalg;
 pub mod model;

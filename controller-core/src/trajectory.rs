@@ -1,5 +1,6 @@
 //! Desired task-space trajectories x_d(t) with ẋ_d and ẍ_d (assumed bounded, Section III).
 
+use crate::identification::excitation::FourierTrajectory;
 use crate::scalar::Real;
 use nalgebra::Vector2;
 
@@ -129,6 +130,8 @@ pub enum AnyTrajectory<T> {
     Quintic(QuinticMove<T>),
     /// Hold one point.
     Hold([T; 2]),
+    /// See [`FourierTrajectory`] (exciting motion for identification).
+    Fourier(FourierTrajectory<T>),
 }
 
 impl<T: Real> Trajectory<T> for AnyTrajectory<T> {
@@ -137,6 +140,7 @@ impl<T: Real> Trajectory<T> for AnyTrajectory<T> {
             AnyTrajectory::Circle(c) => c.sample(t),
             AnyTrajectory::Quintic(q) => q.sample(t),
             AnyTrajectory::Hold(p) => DesiredSample::hold(Vector2::new(p[0], p[1])),
+            AnyTrajectory::Fourier(f) => f.sample(t),
         }
     }
 }
