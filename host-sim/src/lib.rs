@@ -4,6 +4,7 @@
 #![warn(missing_docs)]
 
 pub mod faults;
+pub mod identification;
 pub mod model;
 pub mod ode;
 pub mod output;

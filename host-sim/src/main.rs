@@ -131,6 +131,64 @@ enum Command {
         #[arg(long, default_value_t = 5)]
         repeat: usize,
     },
+    /// Design an exciting trajectory (task-space Fourier series optimised for the regressor's
+    /// condition number within joint, speed and torque limits) and write it as a complete
+    /// scenario DIR/<name>.toml (and DIR/<name>-composite.toml with composite adaptation on).
+    Excite {
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Scenario name (also the file stem).
+        #[arg(long, default_value = "excite")]
+        name: String,
+        /// Seed of the search.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Seed of the scenario's sensor noise.
+        #[arg(long, default_value_t = 1)]
+        noise_seed: u64,
+        /// Objective evaluations (each predicts the whole run).
+        #[arg(long, default_value_t = 600)]
+        evaluations: usize,
+        /// Period of the fundamental, s.
+        #[arg(long, default_value_t = 10.0)]
+        period: f64,
+        /// Length of the run, s.
+        #[arg(long, default_value_t = 60.0)]
+        duration: f64,
+        /// Do not write the composite-adaptation variant.
+        #[arg(long)]
+        without_composite: bool,
+    },
+    /// Identify φ from a log in host-sim's CSV schema (measured θ, θ̇ and τ): weighted,
+    /// Huber-robust least squares on the filtered regressor; prints each parameter with its
+    /// standard deviation and the condition number.
+    Identify {
+        /// The CSV log.
+        log: PathBuf,
+        /// Write the identified parameters here (lumped TOML: l, g, fd, beta, p, a).
+        #[arg(long)]
+        params_out: Option<PathBuf>,
+        /// Arm parameter file whose `l` and `g` to use (default: the paper's arm).
+        #[arg(long)]
+        geometry: Option<String>,
+        /// λ of the filter W(s) = λ/(s+λ), rad/s (see host-sim/IDENTIFICATION.md for the choice).
+        #[arg(long, default_value_t = 2.0)]
+        bandwidth: f64,
+        /// Half-width of the centred moving average of the measured velocity, s (0: none).
+        #[arg(long, default_value_t = 0.01)]
+        velocity_window: f64,
+    },
+    /// The measured identification chain (issue 14 §3): run `excite`, identify, validate on
+    /// fresh runs, RLS along the log; writes identification.json, IDENTIFICATION.md, a figure.
+    Identification {
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Also write IDENTIFICATION.md and the figure into this folder (e.g. host-sim).
+        #[arg(long)]
+        snapshot: Option<PathBuf>,
+    },
     /// Print M, C(θ,θ̇)θ̇, G, x and J at one state as JSON.
     Model {
         /// Arm parameter file (TOML): l, g, [fd], and m, lc, I or beta, p, a.
@@ -250,6 +308,38 @@ fn dispatch(command: Command) -> Result<(), String> {
             let s = scenario::load(&scenario).map_err(|e| e.to_string())?;
             print!("{}", s.to_toml());
             Ok(())
+        }
+        Command::Excite {
+            out,
+            name,
+            seed,
+            noise_seed,
+            evaluations,
+            period,
+            duration,
+            without_composite,
+        } => host_sim::identification::commands::excite(
+            &out,
+            &name,
+            (seed, noise_seed),
+            evaluations,
+            (period, duration),
+            !without_composite,
+        ),
+        Command::Identify {
+            log,
+            params_out,
+            geometry,
+            bandwidth,
+            velocity_window,
+        } => host_sim::identification::commands::identify(
+            &log,
+            params_out.as_deref(),
+            geometry.as_deref(),
+            (bandwidth, velocity_window),
+        ),
+        Command::Identification { out, snapshot } => {
+            host_sim::identification::commands::identification(&out, snapshot.as_deref())
         }
         Command::Model { params, q, qd } => {
             let p = model::load_params(&params)?;

@@ -7,9 +7,46 @@ use std::path::Path;
 
 /// The CSV columns, in order (documented in the README).
 pub const CSV_COLUMNS: &[&str] = &[
-    "t", "theta1", "theta2", "theta3", "dtheta1", "dtheta2", "dtheta3", "x", "z", "xd", "zd", "e_x", "e_z",
-    "y_s", "tau1", "tau2", "tau3", "phihat1", "phihat2", "phihat3", "phihat4", "phihat5", "phihat6",
-    "phihat7", "phihat8", "phihat9", "phihat10", "phihat11", "phihat12", "V", "V1", "r1", "r2", "r3",
+    "t",
+    "theta1",
+    "theta2",
+    "theta3",
+    "dtheta1",
+    "dtheta2",
+    "dtheta3",
+    "x",
+    "z",
+    "xd",
+    "zd",
+    "e_x",
+    "e_z",
+    "y_s",
+    "tau1",
+    "tau2",
+    "tau3",
+    "phihat1",
+    "phihat2",
+    "phihat3",
+    "phihat4",
+    "phihat5",
+    "phihat6",
+    "phihat7",
+    "phihat8",
+    "phihat9",
+    "phihat10",
+    "phihat11",
+    "phihat12",
+    "V",
+    "V1",
+    "r1",
+    "r2",
+    "r3",
+    "theta_meas1",
+    "theta_meas2",
+    "theta_meas3",
+    "dtheta_meas1",
+    "dtheta_meas2",
+    "dtheta_meas3",
 ];
 
 /// A number with 9 significant digits, trailing zeros dropped (20.016, 5.3342e-05, 0).
@@ -63,6 +100,8 @@ pub fn write_csv_to(w: &mut impl Write, samples: &[Sample]) -> std::io::Result<(
         fields.push(s.lyapunov);
         fields.push(s.lyapunov_tracking);
         fields.extend(s.r);
+        fields.extend(s.theta_measured);
+        fields.extend(s.dtheta_measured);
         let line: Vec<String> = fields.iter().map(|v| format_number(*v)).collect();
         writeln!(w, "{}", line.join(","))?;
     }

@@ -175,6 +175,9 @@ pub struct ControllerSpec {
     /// g the controller assumes (default: the plant's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub gravity: Option<f64>,
+    /// Composite adaptation (adaptive only; issue 14): see [`crate::identification::CompositeSpec`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub composite: Option<crate::identification::CompositeSpec>,
 }
 
 /// Box bounds for φ̂, order as `gamma`. φ(0) and (for the stability argument) the true φ
@@ -222,6 +225,20 @@ pub enum TrajectorySpec {
     Hold {
         /// m.
         point: [f64; 2],
+    },
+    /// Exciting motion for identification: c + (1 − e^(−k t³)) Σₙ aₙ sin(nω t) + bₙ cos(nω t)
+    /// (`controller_core::identification::excitation`; written by `host-sim excite`).
+    Fourier {
+        /// c, m.
+        center: [f64; 2],
+        /// ω, rad/s.
+        base_frequency: f64,
+        /// aₙ (X, Z), m, n = 1..5.
+        sine: [[f64; 2]; controller_core::identification::excitation::HARMONICS],
+        /// bₙ (X, Z), m, n = 1..5.
+        cosine: [[f64; 2]; controller_core::identification::excitation::HARMONICS],
+        /// k, s⁻³.
+        ramp_rate: f64,
     },
 }
 
@@ -342,6 +359,11 @@ pub const BUILTIN: &[(&str, &str)] = &[
     (
         "fault-payload-step",
         include_str!("../scenarios/fault-payload-step.toml"),
+    ),
+    ("excite", include_str!("../scenarios/excite.toml")),
+    (
+        "excite-validation",
+        include_str!("../scenarios/excite-validation.toml"),
     ),
 ];
 
@@ -603,6 +625,7 @@ impl Scenario {
         if let TrajectorySpec::Quintic { duration, .. } = self.trajectory {
             positive(duration, "trajectory.duration")?;
         }
+        crate::identification::validate_scenario_keys(self)?;
         if let Some(n) = &self.noise {
             for (v, name) in [
                 (n.theta_std, "noise.theta_std"),
@@ -751,6 +774,19 @@ impl Scenario {
                 duration: *duration,
             }),
             TrajectorySpec::Hold { point } => AnyTrajectory::Hold(*point),
+            TrajectorySpec::Fourier {
+                center,
+                base_frequency,
+                sine,
+                cosine,
+                ramp_rate,
+            } => AnyTrajectory::Fourier(controller_core::identification::excitation::FourierTrajectory {
+                center: *center,
+                base_frequency: *base_frequency,
+                sine: *sine,
+                cosine: *cosine,
+                ramp_rate: *ramp_rate,
+            }),
         };
         Ok(Built {
             plant,

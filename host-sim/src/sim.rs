@@ -46,8 +46,10 @@ pub struct Sample {
     /// r = r_a − θ̇, rad/s.
     pub r: [f64; 3],
     /// θ as the controller last measured it (noise, quantisation, faults); the true θ in
-    /// continuous time. Not in the CSV.
+    /// continuous time. CSV `theta_meas1..3`.
     pub theta_measured: [f64; 3],
+    /// θ̇ as the controller last measured it (like `theta_measured`). CSV `dtheta_meas1..3`.
+    pub dtheta_measured: [f64; 3],
 }
 
 /// How the run ended.
@@ -132,7 +134,7 @@ impl Recorder<'_> {
     fn log(
         &mut self,
         t: f64,
-        theta_measured: &Vector3<f64>,
+        (theta_measured, dtheta_measured): (&Vector3<f64>, &Vector3<f64>),
         theta: &Vector3<f64>,
         dtheta: &Vector3<f64>,
         tau: &Vector3<f64>,
@@ -183,6 +185,7 @@ impl Recorder<'_> {
             lyapunov_tracking: v1,
             r: r.into(),
             theta_measured: (*theta_measured).into(),
+            dtheta_measured: (*dtheta_measured).into(),
         });
         e.norm()
     }
@@ -209,6 +212,7 @@ pub fn run(scenario: &Scenario, options: RunOptions) -> Result<RunResult, String
 
 /// Runs an already built scenario (lets sweeps change the plant or the state).
 pub fn run_built(scenario: &Scenario, built: &Built, options: RunOptions) -> Result<RunResult, String> {
+    crate::identification::refuse_unwired(scenario)?;
     let controller =
         Controller::new(built.config, built.subtask).map_err(|e| format!("controller configuration: {e}"))?;
     let gamma = match &built.config.model {
@@ -352,7 +356,7 @@ fn run_continuous(
         };
         let (theta, dtheta, phi) = split(&y);
         let phi = bounds.map_or(phi, |b| phi.sup(&b.lower).inf(&b.upper));
-        let e = recorder.log(t, &theta, &theta, &dtheta, &tau, &phi);
+        let e = recorder.log(t, (&theta, &dtheta), &theta, &dtheta, &tau, &phi);
         if let Some(limit) = options.abort_error {
             if e > limit {
                 outcome = Outcome::Failed {
@@ -444,6 +448,7 @@ fn run_sampled(
     let mut plant = built.plant;
     let mut injector = Injector::new(scenario.faults.as_ref(), rate_hz);
     let mut measured = theta0;
+    let mut measured_rate = dtheta0;
     let mut pending = Vector3::zeros();
     let ts = 1.0 / rate_hz;
     let dt_out = scenario.output_period;
@@ -472,6 +477,7 @@ fn run_sampled(
             let (mt, mdt) = sensor.measure(&theta, &dtheta);
             let (mt, mdt, faults) = injector.apply(k, mt, mdt);
             measured = mt;
+            measured_rate = mdt;
             if faults.payload_now {
                 if let Some(mass) = injector.payload_mass() {
                     plant.params = with_tip_payload(&plant.params, plant.geometry.link_lengths, mass);
@@ -529,7 +535,7 @@ fn run_sampled(
             let phi = if t == t_k { phi_k } else { *controller.parameters() };
             let th = state.fixed_rows::<3>(0).into_owned();
             let dth = state.fixed_rows::<3>(3).into_owned();
-            let e = recorder.log(t, &measured, &th, &dth, &tau, &phi);
+            let e = recorder.log(t, (&measured, &measured_rate), &th, &dth, &tau, &phi);
             next_out += 1;
             if let Some(limit) = options.abort_error {
                 if e > limit || !e.is_finite() {

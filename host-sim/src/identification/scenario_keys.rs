@@ -1,0 +1,164 @@
+//! Scenario keys for identification: the `fourier` trajectory's checks and
+//! `[controller.composite]`, which the scenario accepts (so files can be prepared) and a run
+//! refuses until the controller implements composite adaptation.
+
+use crate::scenario::{ControllerKind, Scenario, SimulationSpec, TrajectorySpec};
+use serde::{Deserialize, Serialize};
+
+/// `[controller.composite]`: composite adaptation φ̂̇ = Γ(Yᵀr − κY_fᵀ(Y_fφ̂ − W[τ]))
+/// (`controller_core::identification::composite`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompositeSpec {
+    /// λ of the filter W(s) = λ/(s+λ), rad/s.
+    pub filter_bandwidth: f64,
+    /// κ, rad/(N·m·s): the weight of the prediction error against the tracking error.
+    pub prediction_weight: f64,
+}
+
+/// Checks the keys this module adds; (field, message) like the rest of `Scenario::validate`.
+pub fn validate_scenario_keys(s: &Scenario) -> Result<(), (String, String)> {
+    if let TrajectorySpec::Fourier {
+        center,
+        base_frequency,
+        sine,
+        cosine,
+        ramp_rate,
+    } = &s.trajectory
+    {
+        if !(base_frequency.is_finite() && *base_frequency > 0.0) {
+            return Err((
+                "trajectory.base_frequency".into(),
+                format!("expected a finite number of rad/s greater than zero, got {base_frequency}"),
+            ));
+        }
+        if !(ramp_rate.is_finite() && *ramp_rate > 0.0) {
+            return Err((
+                "trajectory.ramp_rate".into(),
+                format!("expected a finite number greater than zero, got {ramp_rate}"),
+            ));
+        }
+        let all = center
+            .iter()
+            .chain(sine.iter().flatten())
+            .chain(cosine.iter().flatten());
+        if !all.into_iter().all(|v| v.is_finite()) {
+            return Err((
+                "trajectory".into(),
+                "expected finite `center`, `sine` and `cosine` coefficients".into(),
+            ));
+        }
+    }
+    if let Some(c) = &s.controller.composite {
+        if s.controller.kind != ControllerKind::Adaptive {
+            return Err((
+                "controller.composite".into(),
+                "only for `kind = \"adaptive\"`".into(),
+            ));
+        }
+        if !(c.filter_bandwidth.is_finite() && c.filter_bandwidth > 0.0) {
+            return Err((
+                "controller.composite.filter_bandwidth".into(),
+                format!(
+                    "expected a finite number of rad/s greater than zero, got {}",
+                    c.filter_bandwidth
+                ),
+            ));
+        }
+        if let SimulationSpec::Sampled { rate_hz, .. } = s.simulation {
+            if c.filter_bandwidth / rate_hz > 20.0 {
+                return Err((
+                    "controller.composite.filter_bandwidth".into(),
+                    format!(
+                        "{} rad/s is more than 20 time constants per servo period at {rate_hz} Hz",
+                        c.filter_bandwidth
+                    ),
+                ));
+            }
+        }
+        if !(c.prediction_weight.is_finite() && c.prediction_weight >= 0.0) {
+            return Err((
+                "controller.composite.prediction_weight".into(),
+                format!("expected a finite number ≥ 0, got {}", c.prediction_weight),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// A run of a scenario with `[controller.composite]` is refused, by name, until the
+/// controller implements it: running the plain law instead would report the wrong thing.
+pub fn refuse_unwired(s: &Scenario) -> Result<(), String> {
+    if s.controller.composite.is_some() {
+        return Err(format!(
+            "scenario `{}`: `controller.composite` is set, but the Controller does not implement \
+             composite adaptation yet (issue 14: the law must add \
+             FilteredRegressor::composite_term to Yᵀr); remove the table to run the plain law",
+            s.name
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::scenario::parse;
+
+    #[test]
+    fn composite_keys_parse_are_checked_by_name_and_a_run_refuses_them() {
+        let ok = "base = \"paper-set2\"\nname = \"c\"\n[controller.composite]\nfilter_bandwidth = 2.0\nprediction_weight = 0.1\n";
+        let s = parse(ok, "c.toml").unwrap_or_else(|e| panic!("{e}"));
+        let again = parse(&s.to_toml(), "again").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(again.controller.composite, s.controller.composite);
+        let e = crate::sim::run(&s, Default::default()).err().unwrap_or_default();
+        assert!(
+            e.contains("controller.composite") && e.contains("does not implement"),
+            "{e}"
+        );
+        for (text, field) in [
+            (ok.replace("2.0", "-1.0"), "controller.composite.filter_bandwidth"),
+            (ok.replace("0.1", "nan"), "controller.composite.prediction_weight"),
+            (ok.replace("prediction_weight", "weight"), "controller.composite.weight"),
+            (
+                "base = \"paper-set2-emk\"\nname = \"c\"\n[controller.composite]\nfilter_bandwidth = 2.0\nprediction_weight = 0.1\n"
+                    .to_string(),
+                "controller.composite",
+            ),
+        ] {
+            let e = parse(&text, "bad.toml").err().unwrap_or_else(|| panic!("accepted:\n{text}"));
+            assert_eq!(e.field, field, "{e}");
+        }
+        // The prepared files parse.
+        for (name, text) in [
+            (
+                "composite-set2.toml",
+                include_str!("../../scenarios/composite-set2.toml"),
+            ),
+            (
+                "excite-composite.toml",
+                include_str!("../../scenarios/excite-composite.toml"),
+            ),
+        ] {
+            let s = parse(text, name).unwrap_or_else(|e| panic!("{e}"));
+            assert!(s.controller.composite.is_some(), "{name}");
+        }
+    }
+
+    #[test]
+    fn fourier_trajectory_keys_are_checked_by_name() {
+        let base = "base = \"excite\"\n[trajectory]\n";
+        let e = parse(&format!("{base}base_frequency = 0.0\n"), "bad.toml")
+            .err()
+            .unwrap_or_else(|| panic!("accepted"));
+        assert_eq!(e.field, "trajectory.base_frequency");
+        let e = parse(&format!("{base}ramp_rate = -1.0\n"), "bad.toml")
+            .err()
+            .unwrap_or_else(|| panic!("accepted"));
+        assert_eq!(e.field, "trajectory.ramp_rate");
+        let e = parse(&format!("{base}sine = [[0.1, 0.2]]\n"), "bad.toml")
+            .err()
+            .unwrap_or_else(|| panic!("accepted"));
+        assert!(e.field.starts_with("trajectory"), "{e}");
+        assert!(e.message.contains("length 5"), "{e}");
+    }
+}
