@@ -538,4 +538,23 @@ fn fourier_trajectory_starts_at_rest_and_has_consistent_derivatives() {
     assert!((p.position - q.position).norm() < 1e-12);
     // And the same through the run-time enum.
     assert_eq!(AnyTrajectory::Fourier(f).sample(3.3), f.sample(3.3));
+    // In f32 (the firmware's type) over a 60 s run: the phase ωt and the harmonic recurrence
+    // stay accurate to far below an encoder count at the tip (0.1 mm).
+    let g = FourierTrajectory::<f32> {
+        center: f.center.map(|v| v as f32),
+        base_frequency: 0.6,
+        sine: f.sine.map(|p| p.map(|v| v as f32)),
+        cosine: f.cosine.map(|p| p.map(|v| v as f32)),
+        ramp_rate: 0.3,
+    };
+    let (mut dp, mut dv, mut da) = (0.0f64, 0.0f64, 0.0f64);
+    for i in 0..=60_000 {
+        let t = i as f64 * 1e-3;
+        let (a, b) = (f.sample(t), g.sample(t as f32));
+        dp = dp.max((a.position - b.position.map(f64::from)).norm());
+        dv = dv.max((a.velocity - b.velocity.map(f64::from)).norm());
+        da = da.max((a.acceleration - b.acceleration.map(f64::from)).norm());
+    }
+    println!("Fourier x_d, f32 against f64 over 60 s: {dp:.1e} m, {dv:.1e} m/s, {da:.1e} m/s²");
+    assert!(dp < 1e-5 && dv < 1e-4 && da < 1e-3, "{dp:e} {dv:e} {da:e}");
 }

@@ -133,7 +133,8 @@ enum Command {
     },
     /// Design an exciting trajectory (task-space Fourier series optimised for the regressor's
     /// condition number within joint, speed and torque limits) and write it as a complete
-    /// scenario DIR/<name>.toml (and DIR/<name>-composite.toml with composite adaptation on).
+    /// scenario DIR/<name>.toml (and, with composite adaptation on, DIR/<name>-composite.toml
+    /// and DIR/<name>-composite-payload.toml with a 1 kg tip payload from half-time).
     Excite {
         /// Output folder.
         #[arg(long, default_value = "out")]

@@ -56,20 +56,18 @@ pub fn excite(
         ));
     }
     std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
-    let description = format!(
-        "Exciting trajectory for identification (host-sim excite, seed {seed}): task-space Fourier series, \
-         exact-model law with the CAD prior, 14-bit encoders, 0.01 rad/s velocity noise"
+    let s = excite::scenario(
+        name,
+        &excite::description(seed),
+        &options,
+        &d.trajectory,
+        noise_seed,
     );
-    let s = excite::scenario(name, &description, &options, &d.trajectory, noise_seed);
-    let command =
-        format!(
-        "host-sim excite --name {name} --seed {seed} --noise-seed {noise_seed} --evaluations {evaluations} \
-         --period {period} --duration {duration}{}",
-        if with_composite { "" } else { " --without-composite" }
-    );
+    let command = excite::command_line(name, (seed, noise_seed), &options, with_composite);
     let composite = excite::composite_scenario(&s);
+    let payload = excite::composite_payload_scenario(&s, duration / 2.0);
     let written = if with_composite {
-        vec![&s, &composite]
+        vec![&s, &composite, &payload]
     } else {
         vec![&s]
     };

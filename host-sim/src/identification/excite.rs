@@ -462,6 +462,48 @@ pub fn composite_scenario(base: &Scenario) -> Scenario {
     s
 }
 
+/// [`composite_scenario`] with a 1 kg point mass added at the tip at `time` s (the payload
+/// step whose β, p and a lumps composite adaptation should follow).
+pub fn composite_payload_scenario(base: &Scenario, time: f64) -> Scenario {
+    let mut s = composite_scenario(base);
+    s.name = format!("{}-composite-payload", base.name);
+    s.description = format!("{}, 1 kg tip payload from t = {time} s", s.description);
+    s.faults = Some(crate::faults::FaultSpec {
+        payload_step: Some(crate::faults::PayloadStep { time, mass: 1.0 }),
+        ..crate::faults::FaultSpec::default()
+    });
+    s
+}
+
+/// The scenario's one-line description.
+pub fn description(seed: u64) -> String {
+    format!(
+        "Exciting trajectory for identification (host-sim excite, seed {seed}): task-space Fourier series, \
+         exact-model law with the CAD prior, 14-bit encoders, 0.01 rad/s velocity noise"
+    )
+}
+
+/// The `host-sim excite` command line that writes a scenario with these settings.
+pub fn command_line(
+    name: &str,
+    (seed, noise_seed): (u64, u64),
+    options: &DesignOptions,
+    with_composite: bool,
+) -> String {
+    format!(
+        "host-sim excite --name {name} --seed {seed} --noise-seed {noise_seed} --evaluations {} --period {} \
+         --duration {}{}",
+        options.evaluations,
+        options.period,
+        options.duration,
+        if with_composite {
+            ""
+        } else {
+            " --without-composite"
+        }
+    )
+}
+
 /// The file text: a comment header with what the design found, then the scenario.
 pub fn scenario_text(s: &Scenario, options: &DesignOptions, d: &Design, command: &str) -> String {
     let p = &d.prediction;
@@ -553,6 +595,17 @@ mod tests {
             let noise = s.noise.clone().unwrap_or_else(|| panic!("no noise"));
             assert_eq!((noise.encoder_bits, noise.dtheta_std), (Some(14), 0.01));
         }
+    }
+
+    #[test]
+    fn the_builtin_excitation_is_exactly_what_the_command_writes() {
+        // `host-sim excite --out host-sim/scenarios` (seed 1, 600 evaluations): the committed
+        // file must be its output, byte for byte.
+        let options = DesignOptions::default();
+        let d = design(&options, &|_, _| {});
+        let s = scenario("excite", &description(1), &options, &d.trajectory, 1);
+        let text = scenario_text(&s, &options, &d, &command_line("excite", (1, 1), &options, true));
+        assert_eq!(text, include_str!("../../scenarios/excite.toml"));
     }
 
     #[test]

@@ -138,6 +138,10 @@ mod tests {
                 "excite-composite.toml",
                 include_str!("../../scenarios/excite-composite.toml"),
             ),
+            (
+                "excite-composite-payload.toml",
+                include_str!("../../scenarios/excite-composite-payload.toml"),
+            ),
         ] {
             let s = parse(text, name).unwrap_or_else(|e| panic!("{e}"));
             assert!(s.controller.composite.is_some(), "{name}");
