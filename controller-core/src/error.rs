@@ -5,6 +5,7 @@ use core::fmt;
 /// A configuration value that failed validation; the string names the field.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum ConfigError {
     /// The field must be finite and > 0.
     NotPositive(&'static str),
@@ -59,9 +60,24 @@ pub enum Input {
     Time,
 }
 
+impl fmt::Display for Input {
+    /// The input in words, e.g. "the measured joint velocity θ̇".
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Input::JointPosition => "the measured joint angle θ",
+            Input::JointVelocity => "the measured joint velocity θ̇",
+            Input::DesiredPosition => "the desired position x_d",
+            Input::DesiredVelocity => "the desired velocity ẋ_d",
+            Input::DesiredAcceleration => "the desired acceleration ẍ_d",
+            Input::Time => "the time t",
+        })
+    }
+}
+
 /// Why a step was refused. The controller's state is unchanged after any of these.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum StepError {
     /// The input holds NaN or ±∞.
     NonFinite(Input),
@@ -74,8 +90,8 @@ pub enum StepError {
 impl fmt::Display for StepError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            StepError::NonFinite(i) => write!(f, "{i:?} is not finite"),
-            StepError::OutOfRange(i) => write!(f, "{i:?} is outside the configured range"),
+            StepError::NonFinite(i) => write!(f, "{i} is not finite (NaN or infinite)"),
+            StepError::OutOfRange(i) => write!(f, "{i} is outside the range set in `limits`"),
             StepError::Numerical => write!(f, "the control law produced a non-finite value"),
         }
     }

@@ -74,6 +74,26 @@ impl Joint {
         }
     }
 
+    /// The other two joints, in increasing order.
+    #[inline(always)]
+    pub const fn others(self) -> (Joint, Joint) {
+        match self {
+            Joint::First => (Joint::Second, Joint::Third),
+            Joint::Second => (Joint::First, Joint::Third),
+            Joint::Third => (Joint::First, Joint::Second),
+        }
+    }
+
+    /// The vector with `along` at this joint and `others` at [`Joint::others`], in order.
+    #[inline(always)]
+    pub fn assemble<T: Real>(self, along: T, (a, b): (T, T)) -> Vector3<T> {
+        match self {
+            Joint::First => Vector3::new(along, a, b),
+            Joint::Second => Vector3::new(a, along, b),
+            Joint::Third => Vector3::new(a, b, along),
+        }
+    }
+
     /// The unit vector eᵢ of this joint.
     pub fn unit<T: Real>(self) -> Vector3<T> {
         match self {
@@ -123,6 +143,62 @@ impl fmt::Display for Joint {
     }
 }
 
+/// A joint chosen at run time (the [`Joint`] value) or at compile time (the zero-sized
+/// [`First`], [`Second`], [`Third`]), for types such as [`crate::JointTarget`] whose code is
+/// cheaper when the joint is a constant.
+pub trait JointSelector: Copy {
+    /// The joint.
+    fn joint(self) -> Joint;
+}
+
+impl JointSelector for Joint {
+    #[inline(always)]
+    fn joint(self) -> Joint {
+        self
+    }
+}
+
+macro_rules! fixed_joint {
+    ($name:ident, $doc:literal) => {
+        #[doc = $doc]
+        #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+        #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+        pub struct $name;
+
+        impl JointSelector for $name {
+            #[inline(always)]
+            fn joint(self) -> Joint {
+                Joint::$name
+            }
+        }
+    };
+}
+
+fixed_joint!(First, "[`Joint::First`] as a type.");
+fixed_joint!(Second, "[`Joint::Second`] as a type.");
+fixed_joint!(Third, "[`Joint::Third`] as a type.");
+
+/// In files a joint is its number, 1..=3.
+#[cfg(feature = "serde")]
+impl serde::Serialize for Joint {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_u8(self.number())
+    }
+}
+
+#[cfg(feature = "serde")]
+impl<'de> serde::Deserialize<'de> for Joint {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let number = u8::deserialize(deserializer)?;
+        Joint::from_number(number).ok_or_else(|| {
+            serde::de::Error::invalid_value(
+                serde::de::Unexpected::Unsigned(number.into()),
+                &"a joint number 1, 2 or 3",
+            )
+        })
+    }
+}
+
 #[cfg(test)]
 #[allow(clippy::indexing_slicing)]
 mod tests {
@@ -139,6 +215,12 @@ mod tests {
             assert_eq!(joint.of(&v), v[i]);
             assert_eq!(joint.of_array(&[10.0, 20.0, 30.0]), v[i]);
             assert_eq!(joint.unit::<f64>()[i], 1.0);
+        }
+        for joint in Joint::ALL {
+            let (a, b) = joint.others();
+            assert!(a < b && a != joint && b != joint);
+            let v = joint.assemble(1.0, (2.0, 3.0));
+            assert_eq!((joint.of(&v), a.of(&v), b.of(&v)), (1.0, 2.0, 3.0));
         }
         assert_eq!(Joint::from_index(3), None);
         assert_eq!(Joint::from_number(0), None);

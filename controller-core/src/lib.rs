@@ -4,8 +4,10 @@
 //! | equation | where |
 //! |---|---|
 //! | (7) J⁺, P = I − J⁺J, d(J⁺)/dt | [`linalg::pseudo_inverse`] |
-//! | (9)–(14) e, r_a, r; (17) exact-model τ; (23) h; (34) adaptive τ | [`control::law`] |
-//! | (35) φ̂̇ = ΓYᵀr and its discretisation | [`control::controller`] |
+//! | (9)–(14) e, r, (17) exact-model τ, (34) adaptive τ | [`control::law`] |
+//! | (13) r_a with (23) h, Remark 4, ṙ_a | [`control::null_space`] |
+//! | (35) φ̂̇ = ΓYᵀr and its discretisation | [`control::adaptation`] |
+//! | the per-tick step: validate, evaluate, clip, update | [`control::controller`] |
 //! | (16) regressor Y | [`model::regressor`] |
 //! | (1), Section V: M, C, G, F_d | [`model::dynamics`] |
 //! | (47), (48): x, J, J̇ | [`model::kinematics`] |
@@ -32,15 +34,21 @@ pub mod stability;
 pub mod subtask;
 pub mod trajectory;
 
-pub use control::config::{
-    AdaptationConfig, ControllerConfig, Gains, ModelKnowledge, NullSpaceLaw, ParameterBounds,
-};
-pub use control::controller::{Controller, StepOutput};
+pub use control::adaptation::{AdaptationConfig, Adaptive, ExactModel, ParameterBounds, ParameterLaw};
+pub use control::any::{AnyController, ControllerSpec, ModelKnowledge, NullSpaceChoice};
+pub use control::config::{ControllerConfig, Gains, InputLimits};
+pub use control::controller::{Controller, StepDiagnostics, StepOutput, TaskController};
 pub use control::law::{Evaluation, Flags};
+pub use control::null_space::{Asymptotic, AsymptoticByDefinition, NoSubTask, NullSpace, Remark4};
 pub use error::{ConfigError, Input, StepError};
+pub use joint::{Joint, JointSelector};
+pub use linalg::pseudo_inverse::SingularityConfig;
+pub use model::dynamics::CoriolisForm;
 pub use model::params::{
     ArmGeometry, DynamicParameters, ParameterVector, PhysicalParameters, PARAMETER_COUNT,
 };
+/// The linear-algebra crate of every public type, so that users need not pin its version.
+pub use nalgebra;
 pub use scalar::Real;
-pub use subtask::{AnySubTask, Joint, JointLimitBand, JointTarget, SubTask, ToolOrientation, UnitSubTask};
+pub use subtask::{AnySubTask, JointLimitBand, JointTarget, SubTask, ToolOrientation, UnitSubTask};
 pub use trajectory::{AnyTrajectory, Circle, DesiredSample, QuinticMove, Trajectory};

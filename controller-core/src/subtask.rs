@@ -1,6 +1,8 @@
 //! Sub-tasks y_s(θ) for the redundant degree of freedom (eqs. 20–21), behind a trait.
 
+use crate::error::ConfigError;
 pub use crate::joint::Joint;
+use crate::joint::JointSelector;
 use crate::model::trig::JointTrig;
 use crate::scalar::Real;
 use nalgebra::Vector3;
@@ -27,11 +29,19 @@ pub trait SubTask<T: Real> {
     fn unit_jacobian(&self) -> Option<UnitSubTask<T>> {
         None
     }
+
+    /// Checks the sub-task's settings (finite targets, ordered bands); the error names the
+    /// field.
+    fn validate(&self) -> Result<(), ConfigError> {
+        Ok(())
+    }
 }
 
 /// A sub-task y_s = θ_joint − offset (see [`SubTask::unit_jacobian`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct UnitSubTask<T> {
     /// The joint whose angle y_s is.
     pub joint: Joint,
@@ -39,21 +49,29 @@ pub struct UnitSubTask<T> {
     pub offset: T,
 }
 
-/// y_s = θᵢ − θᵢ* (the paper's sub-task (49) is `JointTarget { joint: Second, target: 1.0 }`).
+/// y_s = θᵢ − θᵢ* (the paper's sub-task (49) is `JointTarget { joint: Joint::Second, target:
+/// 1.0 }`).
+///
+/// The joint is a value (`J = Joint`, chosen at run time) or a type
+/// (`J = joint::Second`, chosen at compile time, so that the law's every selection of the
+/// joint's column is a constant): `JointTarget { joint: joint::Second, target: 1.0 }`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub struct JointTarget<T> {
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct JointTarget<T, J = Joint> {
     /// Which joint.
-    pub joint: Joint,
+    pub joint: J,
     /// θᵢ* in rad.
     pub target: T,
 }
 
-impl<T: Real> SubTask<T> for JointTarget<T> {
+impl<T: Real, J: JointSelector> SubTask<T> for JointTarget<T, J> {
     fn evaluate(&self, theta: &Vector3<T>, _: &Vector3<T>, _: &JointTrig<T>) -> SubTaskValue<T> {
+        let joint = self.joint.joint();
         SubTaskValue {
-            value: self.joint.of(theta) - self.target,
-            jacobian: self.joint.unit(),
+            value: joint.of(theta) - self.target,
+            jacobian: joint.unit(),
             jacobian_dot: Vector3::zeros(),
         }
     }
@@ -61,15 +79,25 @@ impl<T: Real> SubTask<T> for JointTarget<T> {
     #[inline(always)]
     fn unit_jacobian(&self) -> Option<UnitSubTask<T>> {
         Some(UnitSubTask {
-            joint: self.joint,
+            joint: self.joint.joint(),
             offset: self.target,
         })
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        if self.target.finite() {
+            Ok(())
+        } else {
+            Err(ConfigError::NotFinite("subtask.target"))
+        }
     }
 }
 
 /// y_s = θ₁+θ₂+θ₃ − φ*: keep the tool (or camera) at a fixed orientation φ* in the plane.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct ToolOrientation<T> {
     /// φ* in rad, measured from +X toward +Z.
     pub target: T,
@@ -83,6 +111,14 @@ impl<T: Real> SubTask<T> for ToolOrientation<T> {
             jacobian_dot: Vector3::zeros(),
         }
     }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        if self.target.finite() {
+            Ok(())
+        } else {
+            Err(ConfigError::NotFinite("subtask.target"))
+        }
+    }
 }
 
 /// Stay inside a safe band of every joint, away from its limits:
@@ -92,6 +128,8 @@ impl<T: Real> SubTask<T> for ToolOrientation<T> {
 /// Inside the band J_s = 0, so the null-space input fades out by itself (see `control`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct JointLimitBand<T> {
     /// Lower edges of the safe band in rad.
     pub lower: [T; 3],
@@ -125,11 +163,27 @@ impl<T: Real> SubTask<T> for JointLimitBand<T> {
             jacobian_dot,
         }
     }
+
+    /// Every edge finite, and lower ≤ upper on every joint.
+    fn validate(&self) -> Result<(), ConfigError> {
+        if !self.lower.iter().all(|v| v.finite()) {
+            return Err(ConfigError::NotFinite("subtask.lower"));
+        }
+        if !self.upper.iter().all(|v| v.finite()) {
+            return Err(ConfigError::NotFinite("subtask.upper"));
+        }
+        if self.lower.iter().zip(self.upper.iter()).any(|(lo, hi)| lo > hi) {
+            return Err(ConfigError::Inconsistent("subtask.lower"));
+        }
+        Ok(())
+    }
 }
 
 /// Any of the shipped sub-tasks, chosen at run time (scenario files, firmware config).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum AnySubTask<T> {
     /// See [`JointTarget`].
     JointTarget(JointTarget<T>),
@@ -155,6 +209,14 @@ impl<T: Real> SubTask<T> for AnySubTask<T> {
             AnySubTask::JointTarget(s) => s.unit_jacobian(),
             AnySubTask::ToolOrientation(s) => s.unit_jacobian(),
             AnySubTask::JointLimitBand(s) => s.unit_jacobian(),
+        }
+    }
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        match self {
+            AnySubTask::JointTarget(s) => s.validate(),
+            AnySubTask::ToolOrientation(s) => s.validate(),
+            AnySubTask::JointLimitBand(s) => s.validate(),
         }
     }
 }

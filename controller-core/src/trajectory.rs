@@ -35,6 +35,8 @@ pub trait Trajectory<T: Real> {
 /// x_d = c + R (cos ωt, sin ωt)(1 − e^(−k t³)).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Circle<T> {
     /// Centre c in m.
     pub center: [T; 2],
@@ -85,6 +87,8 @@ impl<T: Real> Trajectory<T> for Circle<T> {
 /// acceleration at both ends), holding `start` before `start_time` and `end` after.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct QuinticMove<T> {
     /// Start point in m.
     pub start: [T; 2],

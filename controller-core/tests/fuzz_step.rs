@@ -1,4 +1,4 @@
-//! Fuzzing the step (issue 6 §1): a million random inputs — finite, huge, NaN, ±∞, outside
+//! Fuzzing the step: a million random inputs — finite, huge, NaN, ±∞, outside
 //! the workspace, at singular poses — in f32 and f64. Never a panic; every accepted step
 //! returns a finite τ within the limits; every rejected one leaves the state unchanged.
 
@@ -29,12 +29,9 @@ fn v2() -> impl Strategy<Value = [f64; 2]> {
     [wild(), wild()]
 }
 
-fn law() -> impl Strategy<Value = NullSpaceLaw> {
-    prop_oneof![
-        Just(NullSpaceLaw::None),
-        Just(NullSpaceLaw::Asymptotic),
-        Just(NullSpaceLaw::Remark4)
-    ]
+/// 0: no sub-task, 1: law (23), 2: Remark 4.
+fn law() -> impl Strategy<Value = u8> {
+    0..3u8
 }
 
 fn subtask() -> impl Strategy<Value = AnySubTask<f64>> {
@@ -67,10 +64,14 @@ fn cast(s: &AnySubTask<f64>) -> AnySubTask<f32> {
     }
 }
 
-fn config<T: Real>(law: NullSpaceLaw, exact: bool) -> ControllerConfig<T> {
-    let mut c = ControllerConfig::<T>::paper_adaptive(T::lit(1e-4));
-    c.null_space = law;
-    c.torque_limit = [T::lit(LIMIT); 3];
+fn spec<T: Real>(law: u8, exact: bool, subtask: AnySubTask<T>) -> ControllerSpec<T> {
+    let mut c = ControllerSpec::<T>::paper_adaptive(T::lit(1e-4));
+    c.null_space = match law {
+        0 => NullSpaceChoice::None,
+        1 => NullSpaceChoice::Asymptotic { subtask },
+        _ => NullSpaceChoice::Remark4 { subtask },
+    };
+    c.config.torque_limit = [T::lit(LIMIT); 3];
     if exact {
         let p = params();
         c.model = ModelKnowledge::Exact(DynamicParameters {
@@ -86,7 +87,7 @@ fn config<T: Real>(law: NullSpaceLaw, exact: bool) -> ControllerConfig<T> {
 }
 
 fn fuzz_one<T: Real>(
-    law: NullSpaceLaw,
+    law: u8,
     exact: bool,
     task: AnySubTask<T>,
     q: [f64; 3],
@@ -94,7 +95,7 @@ fn fuzz_one<T: Real>(
     d: ([f64; 2], [f64; 2], [f64; 2]),
 ) -> Result<(), TestCaseError> {
     let mut c =
-        Controller::new(config::<T>(law, exact), task).map_err(|e| TestCaseError::fail(e.to_string()))?;
+        AnyController::new(spec::<T>(law, exact, task)).map_err(|e| TestCaseError::fail(e.to_string()))?;
     let lit3 = |v: [f64; 3]| Vector3::new(T::lit(v[0]), T::lit(v[1]), T::lit(v[2]));
     let lit2 = |v: [f64; 2]| Vector2::new(T::lit(v[0]), T::lit(v[1]));
     let desired = DesiredSample {

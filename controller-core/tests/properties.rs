@@ -3,8 +3,7 @@
 mod common;
 
 use common::*;
-use controller_core::control::law::evaluate;
-use controller_core::linalg::pseudo_inverse::{PseudoInverse, SingularityConfig};
+use controller_core::linalg::pseudo_inverse::{PseudoInverse, SingularityThresholds};
 use controller_core::model::dynamics::{coriolis, friction, gravity, inertia, inertia_times, CoriolisForm};
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::regressor::Regressor;
@@ -30,8 +29,13 @@ fn regular_pose() -> impl Strategy<Value = Vector3<f64>> {
         let trig = JointTrig::new(q);
         let kin = Kinematics::new(&geometry(), &trig, &Vector3::zeros());
         let j = kin.jacobian;
-        (j * j.transpose()).determinant() > 1e-3
+        (j * j.transpose()).determinant() > 1.5 * thresholds().det_threshold
     })
+}
+
+/// The default singularity thresholds for the paper's arm.
+fn thresholds() -> SingularityThresholds<f64> {
+    SingularityConfig::default().for_arm(&geometry())
 }
 
 fn kin_at(q: &Vector3<f64>, qd: &Vector3<f64>) -> Kinematics<f64> {
@@ -94,7 +98,7 @@ proptest! {
     #[test]
     fn pseudo_inverse_identities(q in regular_pose(), qd in vec3(rate())) {
         let kin = kin_at(&q, &qd);
-        let pinv = PseudoInverse::new(&kin, &SingularityConfig::default());
+        let pinv = PseudoInverse::new(&kin, &thresholds());
         prop_assert!(!pinv.is_damped());
         let j = kin.jacobian;
         prop_assert!((j * pinv.matrix - nalgebra::Matrix2::identity()).abs().max() < 1e-12);
@@ -109,7 +113,7 @@ proptest! {
     #[test]
     fn time_derivatives_match_central_differences(q in regular_pose(), qd in vec3(rate())) {
         let kin = kin_at(&q, &qd);
-        let cfg = SingularityConfig::default();
+        let cfg = thresholds();
         let jd = central(|q, _| kin_at(q, &qd).jacobian, &q, &qd, 0.0);
         prop_assert!((jd - kin.jacobian_dot).abs().max() < 1e-7, "J̇");
         let pinv_dot = central(|q, _| PseudoInverse::new(&kin_at(q, &qd), &cfg).matrix, &q, &qd, 0.0);
@@ -144,38 +148,47 @@ proptest! {
 
     #[test]
     fn reference_velocity_derivative_is_exact(q in regular_pose(), qd in vec3(rate()), t in 0.0..50.0f64,
-        law in prop_oneof![Just(NullSpaceLaw::None), Just(NullSpaceLaw::Asymptotic), Just(NullSpaceLaw::Remark4)],
+        law in 0..3usize,
         task in prop_oneof![Just(paper_subtask()), Just(AnySubTask::ToolOrientation(ToolOrientation { target: 0.3 }))]) {
-        let cfg = exact_config(law);
+        let law = [
+            NullSpaceChoice::None,
+            NullSpaceChoice::Asymptotic { subtask: task },
+            NullSpaceChoice::Remark4 { subtask: task },
+        ][law];
+        let ctl = exact(law);
         let phi = params().to_vector();
         let circle = Circle::paper();
-        let ev = |q: &Vector3<f64>, t: f64| evaluate(&cfg, &task, &phi, q, &qd, &circle.sample(t));
+        let ev = |q: &Vector3<f64>, t: f64| ctl.evaluate_with(&phi, q, &qd, &circle.sample(t)).expect("evaluates");
         let now = ev(&q, t);
-        prop_assume!(!now.flags.singular && !now.flags.subtask_degenerate);
-        let fd = central(|q, t| ev(q, t).reference_velocity, &q, &qd, t);
-        let exact = now.reference_acceleration;
+        prop_assume!(!now.flags().singular && !now.flags().subtask_degenerate);
+        let fd = central(|q, t| ev(q, t).reference.velocity, &q, &qd, t);
+        let exact = now.reference.acceleration;
         prop_assert!((fd - exact).norm() < 1e-5 * (1.0 + exact.norm()), "ṙ_a {exact} vs FD {fd}");
     }
 
     #[test]
     fn null_space_input_is_in_the_null_space(q in regular_pose(), qd in vec3(rate()), t in 0.0..50.0f64) {
         // J h = 0 (the claim under eq. 23): J r_a = ẋ_d + αe exactly.
-        let cfg = exact_config(NullSpaceLaw::Asymptotic);
+        let ctl = exact(asymptotic());
         let phi = params().to_vector();
         let d = Circle::paper().sample(t);
-        let ev = evaluate(&cfg, &paper_subtask(), &phi, &q, &qd, &d);
+        let ev = ctl.evaluate_with(&phi, &q, &qd, &d).expect("evaluates");
         let kin = kin_at(&q, &qd);
         let u = d.velocity + (d.position - kin.position) * 10.0;
-        prop_assert!((kin.jacobian * ev.reference_velocity - u).norm() < 1e-9 * (1.0 + ev.reference_velocity.norm()));
+        let r_a = ev.reference.velocity;
+        prop_assert!((kin.jacobian * r_a - u).norm() < 1e-9 * (1.0 + r_a.norm()));
+        // J h = 0 for the h the step reports, and P h = h.
+        let h = ev.reference.null_space_input;
+        prop_assert!((kin.jacobian * h).norm() < 1e-9 * (1.0 + h.norm()));
         // and the sub-task closed loop: J_s r_a = J_s J⁺u + J_s h = −k_s y_s when non-degenerate.
-        prop_assume!(!ev.flags.subtask_degenerate);
-        prop_assert!((ev.reference_velocity.y + 5.0 * ev.subtask_value).abs() < 1e-8 * (1.0 + ev.reference_velocity.norm()));
+        prop_assume!(!ev.flags().subtask_degenerate);
+        prop_assert!((r_a.y + 5.0 * ev.reference.subtask_value).abs() < 1e-8 * (1.0 + r_a.norm()));
     }
 }
 
 #[test]
 fn damped_pseudo_inverse_is_bounded_and_continuous_at_the_threshold() {
-    let cfg = SingularityConfig::<f64>::default();
+    let cfg = thresholds();
     let mut prev: Option<nalgebra::Matrix3x2<f64>> = None;
     let mut saw_damped = false;
     // Walk θ₂ through 0 (stretched arm; θ₃ = 0): det JJᵀ → 0.
@@ -200,7 +213,7 @@ fn damped_pseudo_inverse_is_bounded_and_continuous_at_the_threshold() {
 
 #[test]
 fn damped_derivative_matches_differences_inside_the_damped_region() {
-    let cfg = SingularityConfig::<f64>::default();
+    let cfg = thresholds();
     let q = Vector3::new(0.3, 0.004, 0.003);
     let qd = Vector3::new(0.2, 0.5, -0.3);
     let kin = kin_at(&q, &qd);

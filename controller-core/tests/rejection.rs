@@ -7,12 +7,8 @@ use common::*;
 use controller_core::*;
 use nalgebra::{Vector2, Vector3};
 
-fn adaptive() -> Controller<f64, AnySubTask<f64>> {
-    let mut c = ControllerConfig::paper_adaptive(1e-4);
-    if let ModelKnowledge::Adaptive(a) = &mut c.model {
-        a.initial_estimate = params().to_vector() * 0.5;
-    }
-    Controller::new(c, paper_subtask()).expect("valid")
+fn adaptive() -> AnyController<f64> {
+    adaptive_with(|s| adaptation(s).initial_estimate = params().to_vector() * 0.5)
 }
 
 fn good() -> (Vector3<f64>, Vector3<f64>, DesiredSample<f64>) {
@@ -77,23 +73,17 @@ fn non_finite_and_out_of_range_inputs_are_rejected_and_leave_state_untouched() {
 #[test]
 fn singular_poses_give_finite_bounded_torque_and_raise_the_flag() {
     let limit = 100.0;
-    for law in [
-        NullSpaceLaw::None,
-        NullSpaceLaw::Asymptotic,
-        NullSpaceLaw::Remark4,
-    ] {
+    for law in [NullSpaceChoice::None, asymptotic(), remark4()] {
         for q in [
             Vector3::new(0.3, 0.0, 0.0),                   // stretched
             Vector3::new(0.3, std::f64::consts::PI, 0.0),  // folded
             Vector3::new(-1.0, 0.0, std::f64::consts::PI), // folded at the wrist
             Vector3::new(0.3, 1e-9, -1e-9),                // nearly stretched
         ] {
-            let mut cfg = ControllerConfig::paper_adaptive(1e-4);
-            cfg.null_space = law;
-            if let ModelKnowledge::Adaptive(a) = &mut cfg.model {
-                a.initial_estimate = params().to_vector();
-            }
-            let mut c = Controller::new(cfg, paper_subtask()).expect("valid");
+            let mut c = adaptive_with(|s| {
+                s.null_space = law;
+                adaptation(s).initial_estimate = params().to_vector();
+            });
             for d in [
                 Circle::paper().sample(2.0),
                 DesiredSample::hold(Vector2::new(5.0, 5.0)),
@@ -116,12 +106,12 @@ fn singular_poses_give_finite_bounded_torque_and_raise_the_flag() {
 fn degenerate_subtask_fades_out_and_is_flagged() {
     // Condition (24) fails where J_sᵀ lies in J's row space. For y_s = θ₁ (J_s = e₁) such
     // poses exist; sweep (θ₂, θ₃) so that the sweep is sure to meet them.
-    let cfg = exact_config(NullSpaceLaw::Asymptotic);
-    let task = AnySubTask::JointTarget(JointTarget {
-        joint: Joint::First,
-        target: 0.0,
+    let c = exact(NullSpaceChoice::Asymptotic {
+        subtask: AnySubTask::JointTarget(JointTarget {
+            joint: Joint::First,
+            target: 0.0,
+        }),
     });
-    let c = Controller::new(cfg, task).expect("valid");
     let mut flagged = 0;
     for i in 0..200 {
         for j in 0..200 {
@@ -135,8 +125,8 @@ fn degenerate_subtask_fades_out_and_is_flagged() {
                 )
                 .expect("evaluates");
             assert!(ev.torque.iter().all(|t| t.is_finite()));
-            assert!(ev.reference_velocity.norm() < 1e4, "r_a blows up at {q}");
-            flagged += ev.flags.subtask_degenerate as u32;
+            assert!(ev.reference.velocity.norm() < 1e4, "r_a blows up at {q}");
+            flagged += ev.flags().subtask_degenerate as u32;
         }
     }
     assert!(flagged > 0, "‖J_s P‖ → 0 was never met");
@@ -144,41 +134,40 @@ fn degenerate_subtask_fades_out_and_is_flagged() {
 
 #[test]
 fn configuration_errors_name_the_field() {
-    let base = ControllerConfig::<f64>::paper_adaptive(1e-4);
-    let check = |f: &dyn Fn(&mut ControllerConfig<f64>), field: &str| {
+    let base = ControllerSpec::<f64>::paper_adaptive(1e-4);
+    let check = |f: &dyn Fn(&mut ControllerSpec<f64>), field: &str| {
         let mut c = base;
         f(&mut c);
-        let err = Controller::new(c, paper_subtask()).expect_err("must be rejected");
+        let err = AnyController::new(c).expect_err("must be rejected");
         assert_eq!(err.field(), field, "{err}");
         assert!(err.to_string().contains(field));
     };
-    check(&|c| c.gains.alpha[1] = 0.0, "gains.alpha");
-    check(&|c| c.gains.k_r[2] = -1.0, "gains.k_r");
-    check(&|c| c.gains.k_s = f64::NAN, "gains.k_s");
-    check(&|c| c.sample_period = 0.0, "sample_period");
-    check(&|c| c.torque_limit[0] = f64::INFINITY, "torque_limit");
-    check(&|c| c.geometry.link_lengths[1] = 0.0, "geometry.link_lengths");
+    check(&|c| c.config.gains.alpha[1] = 0.0, "gains.alpha");
+    check(&|c| c.config.gains.k_r[2] = -1.0, "gains.k_r");
+    check(&|c| c.config.gains.k_s = f64::NAN, "gains.k_s");
+    check(&|c| c.config.sample_period = 0.0, "sample_period");
+    check(&|c| c.config.torque_limit[0] = f64::INFINITY, "torque_limit");
     check(
-        &|c| c.singularity.det_threshold = -1.0,
+        &|c| c.config.geometry.link_lengths[1] = 0.0,
+        "geometry.link_lengths",
+    );
+    check(
+        &|c| c.config.singularity.det_threshold = -1.0,
         "singularity.det_threshold",
     );
-    check(&|c| c.max_abs_joint_angle = 1e6, "max_abs_joint_angle");
+    check(&|c| c.config.limits.joint_angle = 1e6, "limits.joint_angle");
     check(
-        &|c| {
-            if let ModelKnowledge::Adaptive(a) = &mut c.model {
-                a.gamma[4] = 0.0;
-            }
-        },
-        "model.gamma",
+        &|c| c.config.limits.desired_velocity = 0.0,
+        "limits.desired_velocity",
     );
+    check(&|c| adaptation(c).gamma[4] = -1.0, "model.gamma");
+    check(&|c| adaptation(c).gamma[4] = f64::NAN, "model.gamma");
     check(
         &|c| {
-            if let ModelKnowledge::Adaptive(a) = &mut c.model {
-                a.bounds = Some(ParameterBounds {
-                    lower: ParameterVector::repeat(1.0),
-                    upper: ParameterVector::repeat(0.0),
-                });
-            }
+            adaptation(c).bounds = Some(ParameterBounds {
+                lower: ParameterVector::repeat(1.0),
+                upper: ParameterVector::repeat(0.0),
+            })
         },
         "model.bounds",
     );
@@ -191,16 +180,78 @@ fn configuration_errors_name_the_field() {
         },
         "model.parameters",
     );
+    // The sub-task's own settings.
+    let with_subtask =
+        |subtask| move |c: &mut ControllerSpec<f64>| c.null_space = NullSpaceChoice::Asymptotic { subtask };
+    check(
+        &with_subtask(AnySubTask::JointTarget(JointTarget {
+            joint: Joint::Second,
+            target: f64::NAN,
+        })),
+        "subtask.target",
+    );
+    check(
+        &with_subtask(AnySubTask::ToolOrientation(ToolOrientation {
+            target: f64::INFINITY,
+        })),
+        "subtask.target",
+    );
+    check(
+        &with_subtask(AnySubTask::JointLimitBand(JointLimitBand {
+            lower: [-1.0, f64::NAN, -1.0],
+            upper: [1.0; 3],
+        })),
+        "subtask.lower",
+    );
+    check(
+        &with_subtask(AnySubTask::JointLimitBand(JointLimitBand {
+            lower: [-1.0; 3],
+            upper: [1.0, 1.0, f64::NAN],
+        })),
+        "subtask.upper",
+    );
+    check(
+        &with_subtask(AnySubTask::JointLimitBand(JointLimitBand {
+            lower: [-1.0, 0.5, -1.0],
+            upper: [1.0, 0.4, 1.0],
+        })),
+        "subtask.lower",
+    );
+    let remark4_bad = |c: &mut ControllerSpec<f64>| {
+        c.null_space = NullSpaceChoice::Remark4 {
+            subtask: AnySubTask::JointTarget(JointTarget {
+                joint: Joint::First,
+                target: f64::NAN,
+            }),
+        }
+    };
+    check(&remark4_bad, "subtask.target");
+}
+
+#[test]
+fn a_zero_adaptation_gain_holds_that_parameter() {
+    // γᵢ = 0: the parameter is known and not adapted (a horizontal arm's gravity lumps, say).
+    let mut c = adaptive_with(|s| {
+        let a = adaptation(s);
+        a.gamma[9] = 0.0;
+        a.gamma[2] = 0.0;
+        a.initial_estimate[9] = 2.56;
+    });
+    let (q, qd, d) = good();
+    for _ in 0..100 {
+        c.step(&q, &qd, &d).expect("ok");
+    }
+    assert_eq!(c.parameters()[9], 2.56);
+    assert_eq!(c.parameters()[2], 0.0);
+    assert!(c.parameters()[0] != 0.0, "the others adapt");
 }
 
 #[test]
 fn saturation_clips_and_anti_windup_holds_the_estimate() {
-    let mut cfg = ControllerConfig::paper_adaptive(1e-4);
-    cfg.torque_limit = [0.5; 3];
-    if let ModelKnowledge::Adaptive(a) = &mut cfg.model {
-        a.freeze_when_saturated = true;
-    }
-    let mut c = Controller::new(cfg, paper_subtask()).expect("valid");
+    let mut c = adaptive_with(|s| {
+        s.config.torque_limit = [0.5; 3];
+        adaptation(s).freeze_when_saturated = true;
+    });
     let before = *c.parameters();
     let (q, qd, _) = good();
     let out = c
@@ -213,14 +264,14 @@ fn saturation_clips_and_anti_windup_holds_the_estimate() {
 
 #[test]
 fn projection_keeps_the_estimate_in_its_box() {
-    let mut cfg = ControllerConfig::paper_adaptive(1e-2);
     let lower = ParameterVector::repeat(-0.01);
     let upper = ParameterVector::repeat(0.01);
-    if let ModelKnowledge::Adaptive(a) = &mut cfg.model {
+    let mut c = adaptive_with(|s| {
+        s.config.sample_period = 1e-2;
+        let a = adaptation(s);
         a.bounds = Some(ParameterBounds { lower, upper });
         a.gamma = ParameterVector::repeat(1e3);
-    }
-    let mut c = Controller::new(cfg, paper_subtask()).expect("valid");
+    });
     let (q, qd, d) = good();
     let mut limited = false;
     for _ in 0..100 {
@@ -264,13 +315,15 @@ fn runtime_torque_limit_clips_and_bad_limits_are_refused() {
 fn inputs_at_the_range_limits_are_decided_exactly() {
     // Ranges small enough that ordinary values reach them; the fast path of the validation
     // (Σ (v/L)² ≤ ½) never decides here, the exact check does.
-    let mut config = ControllerConfig::paper_adaptive(1e-4);
-    config.max_abs_joint_angle = 2.0;
-    config.max_joint_velocity = 1.0;
-    config.max_desired_position = 1.5;
-    config.max_desired_velocity = 0.5;
-    config.max_desired_acceleration = 3.0;
-    let c = Controller::new(config, paper_subtask()).expect("valid");
+    let c = adaptive_with(|s| {
+        s.config.limits = InputLimits {
+            joint_angle: 2.0,
+            joint_velocity: 1.0,
+            desired_position: 1.5,
+            desired_velocity: 0.5,
+            desired_acceleration: 3.0,
+        }
+    });
     let q = Vector3::new(0.1, 0.5, 1.5);
     let qd = Vector3::new(0.1, -0.2, 0.3);
     let d = DesiredSample {
@@ -331,4 +384,111 @@ fn inputs_at_the_range_limits_are_decided_exactly() {
             assert_eq!(with(outside), Err(StepError::OutOfRange(input)));
         }
     }
+}
+
+/// Limits of "effectively none" (the type's largest value) and tiny ones are decided exactly:
+/// no square of a limit may overflow or underflow.
+#[test]
+fn extreme_limits_are_decided_exactly_in_f32_and_f64() {
+    fn with_limits<T: Real>(l: InputLimits<T>) -> AnyController<T> {
+        let mut s = ControllerSpec::<T>::paper_adaptive(T::lit(1e-4));
+        s.config.limits = l;
+        AnyController::new(s).expect("valid")
+    }
+    let q32 = Vector3::new(0.1f32, 0.5, 1.5);
+    let qd32 = Vector3::new(0.1f32, -0.2, 0.3);
+    let d32 = |p: Vector2<f32>| DesiredSample {
+        position: p,
+        velocity: Vector2::zeros(),
+        acceleration: Vector2::zeros(),
+    };
+    // f32 with ‖x_d‖ ≤ 1e20: x_d = (f32::MAX, 0) is far outside.
+    let c = with_limits(InputLimits {
+        desired_position: 1e20f32,
+        ..InputLimits::default()
+    });
+    assert_eq!(
+        c.validate_inputs(&q32, &qd32, &d32(Vector2::new(f32::MAX, 0.0))),
+        Err(StepError::OutOfRange(Input::DesiredPosition))
+    );
+    assert_eq!(
+        c.validate_inputs(&q32, &qd32, &d32(Vector2::new(9e19, 0.0))),
+        Ok(())
+    );
+    assert_eq!(
+        c.validate_inputs(&q32, &qd32, &d32(Vector2::new(8e19, 8e19))),
+        Err(StepError::OutOfRange(Input::DesiredPosition))
+    );
+    // f32::MAX as every limit: everything finite passes, nothing non-finite does.
+    let m = f32::MAX;
+    let c = with_limits(InputLimits {
+        joint_angle: 8192.0,
+        joint_velocity: m,
+        desired_position: m,
+        desired_velocity: m,
+        desired_acceleration: m,
+    });
+    let huge = DesiredSample {
+        position: Vector2::new(m, 0.0),
+        velocity: Vector2::new(0.0, -m),
+        acceleration: Vector2::new(0.7 * m, -0.7 * m),
+    };
+    assert_eq!(c.validate_inputs(&q32, &Vector3::repeat(m), &huge), Ok(()));
+    let mut diagonal = huge;
+    diagonal.position = Vector2::new(m, m);
+    assert_eq!(
+        c.validate_inputs(&q32, &qd32, &diagonal),
+        Err(StepError::OutOfRange(Input::DesiredPosition))
+    );
+    let mut inf = huge;
+    inf.velocity.x = f32::INFINITY;
+    assert_eq!(
+        c.validate_inputs(&q32, &qd32, &inf),
+        Err(StepError::NonFinite(Input::DesiredVelocity))
+    );
+    // f64 with ‖ẍ_d‖ ≤ 1e-170: ẍ_d = (2e-170, 0) is outside, (0.5e-170, 0.5e-170) inside.
+    let c = with_limits(InputLimits {
+        desired_acceleration: 1e-170f64,
+        ..InputLimits::default()
+    });
+    let (q, qd, _) = good();
+    let d = |a: Vector2<f64>| DesiredSample {
+        position: Vector2::new(0.5, 0.5),
+        velocity: Vector2::zeros(),
+        acceleration: a,
+    };
+    assert_eq!(
+        c.validate_inputs(&q, &qd, &d(Vector2::new(2e-170, 0.0))),
+        Err(StepError::OutOfRange(Input::DesiredAcceleration))
+    );
+    assert_eq!(
+        c.validate_inputs(&q, &qd, &d(Vector2::new(0.5e-170, 0.5e-170))),
+        Ok(())
+    );
+    assert_eq!(c.validate_inputs(&q, &qd, &d(Vector2::zeros())), Ok(()));
+    // The smallest positive limit.
+    let c = with_limits(InputLimits {
+        desired_velocity: f64::MIN_POSITIVE,
+        ..InputLimits::default()
+    });
+    let mut s = d(Vector2::zeros());
+    s.velocity = Vector2::new(f64::MIN_POSITIVE, 0.0);
+    assert_eq!(c.validate_inputs(&q, &qd, &s), Ok(()));
+    s.velocity = Vector2::new(f64::MIN_POSITIVE, f64::MIN_POSITIVE);
+    assert_eq!(
+        c.validate_inputs(&q, &qd, &s),
+        Err(StepError::OutOfRange(Input::DesiredVelocity))
+    );
+}
+
+#[test]
+fn step_errors_say_in_words_which_input() {
+    let e = StepError::OutOfRange(Input::JointVelocity);
+    assert_eq!(
+        e.to_string(),
+        "the measured joint velocity θ̇ is outside the range set in `limits`"
+    );
+    assert!(StepError::NonFinite(Input::DesiredPosition)
+        .to_string()
+        .starts_with("the desired position x_d is not finite"));
 }

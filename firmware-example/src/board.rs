@@ -4,9 +4,12 @@
 
 use crate::as5047::EncoderConfig;
 use crate::motor::MotorConfig;
+use crate::servo::ServoLoop;
 use crate::servo::{ServoConfig, StabilityGate, StallCheck};
 use controller_core::stability::{ActuationDelay, JointRange};
-use controller_core::{ControllerConfig, DynamicParameters};
+use controller_core::{
+    joint, AdaptationConfig, Adaptive, Asymptotic, ControllerConfig, DynamicParameters, JointTarget,
+};
 
 /// Motor turns per joint turn (all joints).
 pub const GEAR_RATIO: f32 = 30.0;
@@ -37,11 +40,30 @@ pub fn encoder() -> EncoderConfig {
     EncoderConfig::motor_side(GEAR_RATIO)
 }
 
-/// The paper's adaptive controller with the sub-task θ₂ → 1 rad at `rate_hz`, torque
+/// The paper's sub-task y_s = θ₂ − 1 under law (23), joint 2 fixed at compile time.
+pub type NullSpaceLaw = Asymptotic<JointTarget<f32, joint::Second>>;
+
+/// The servo loop of this rig: the adaptive law (34)–(35) with [`NullSpaceLaw`].
+pub type Servo<E, M, R> = ServoLoop<E, M, Adaptive<f32>, NullSpaceLaw, R>;
+
+/// The paper's adaptation (Γ of Section V, φ̂(0) = 0).
+pub fn adaptation() -> Adaptive<f32> {
+    Adaptive::new(AdaptationConfig::paper())
+}
+
+/// y_s = θ₂ − 1 (the paper's eq. 49).
+pub fn null_space() -> NullSpaceLaw {
+    Asymptotic(JointTarget {
+        joint: joint::Second,
+        target: 1.0,
+    })
+}
+
+/// The paper's numbers (α, K_r, k_s) at `rate_hz`, torque
 /// limited to what the drives deliver, gated by the sampled-data check over the whole
 /// joint space; `deadline` in counts of the board's cycle counter.
 pub fn servo_config(rate_hz: f32, deadline: u32, delay: ActuationDelay) -> ServoConfig {
-    let mut controller = ControllerConfig::<f32>::paper_adaptive(1.0 / rate_hz);
+    let mut controller = ControllerConfig::<f32>::paper(1.0 / rate_hz);
     let m = motor();
     controller.torque_limit = [m.max_joint_torque(); 3];
     ServoConfig {

@@ -102,6 +102,7 @@ impl Fault {
                         StepError::NonFinite(_) => 1,
                         StepError::OutOfRange(_) => 2,
                         StepError::Numerical => 3,
+                        _ => 0xff,
                     }
             }
             Fault::MotorOutput { joint } => 0x0400 | u16::from(*joint),

@@ -8,7 +8,7 @@ use crate::timing::TaskTimer;
 use crate::velocity::TrackingObserver;
 use controller_core::stability::{check_sampled_data, ActuationDelay, JointRange, SampledDataReport};
 use controller_core::{
-    Controller, ControllerConfig, DynamicParameters, Flags, StepOutput, SubTask, Trajectory,
+    Controller, ControllerConfig, DynamicParameters, Flags, NullSpace, ParameterLaw, StepOutput, Trajectory,
 };
 use embedded_hal::digital::OutputPin;
 use embedded_hal::pwm::SetDutyCycle;
@@ -201,9 +201,10 @@ pub struct Counters {
     pub faults: u32,
 }
 
-/// The servo loop over encoders `E`, motors `M`, sub-task `S` and trajectory `R`.
-pub struct ServoLoop<E, M, S, R> {
-    controller: Controller<f32, S>,
+/// The servo loop over encoders `E`, motors `M`, the controller's parameter law `L` and
+/// null-space law `N` (see [`controller_core::Controller`]), and trajectory `R`.
+pub struct ServoLoop<E, M, L, N, R> {
+    controller: Controller<f32, L, N>,
     trajectory: R,
     encoders: E,
     motors: M,
@@ -218,16 +219,20 @@ pub struct ServoLoop<E, M, S, R> {
     counters: Counters,
 }
 
-impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M, S, R> {
+impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Trajectory<f32>>
+    ServoLoop<E, M, L, N, R>
+{
     /// Validates the configuration and puts the outputs in the safe state.
     pub fn new(
         config: ServoConfig,
-        subtask: S,
+        law: L,
+        null_space: N,
         trajectory: R,
         encoders: E,
         mut motors: M,
     ) -> Result<Self, ConfigureError> {
-        let controller = Controller::new(config.controller, subtask).map_err(ConfigureError::Controller)?;
+        let controller =
+            Controller::new(config.controller, law, null_space).map_err(ConfigureError::Controller)?;
         let observer = TrackingObserver::new(config.velocity_bandwidth, config.controller.sample_period)
             .map_err(ConfigureError::Velocity)?;
         let error_limit_ok = config.max_task_error > 0.0 && !config.max_task_error.is_nan();
@@ -375,7 +380,7 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
     }
 
     /// The controller (for φ̂ and its configuration).
-    pub fn controller(&self) -> &Controller<f32, S> {
+    pub fn controller(&self) -> &Controller<f32, L, N> {
         &self.controller
     }
 

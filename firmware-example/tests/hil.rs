@@ -5,13 +5,13 @@
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
 use controller_core::stability::ActuationDelay;
-use controller_core::{AnySubTask, ArmGeometry, Circle, Joint, JointTarget, Trajectory};
+use controller_core::{ArmGeometry, Circle, Trajectory};
 use firmware_example::board;
 use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig, SimEncoders, SimMotors};
 use firmware_example::{ServoLoop, State};
 use nalgebra::Vector3;
 
-type Servo = ServoLoop<SimEncoders, SimMotors, AnySubTask<f32>, Circle<f32>>;
+type Servo = board::Servo<SimEncoders, SimMotors, Circle<f32>>;
 
 struct Run {
     max_error_10_20: f64,
@@ -47,15 +47,12 @@ fn setup_with(
         shaft_offsets: [0.7, -2.1, 3.0],
         substeps: 1,
     };
-    let subtask = AnySubTask::JointTarget(JointTarget {
-        joint: Joint::Second,
-        target: 1.0,
-    });
     let mut config = board::servo_config(rate_hz, u32::MAX, ActuationDelay::None);
     config.velocity_bandwidth = velocity_bandwidth;
     let mut servo = ServoLoop::new(
         config,
-        subtask,
+        board::adaptation(),
+        board::null_space(),
         Circle::paper(),
         sim_encoders(board::encoder()),
         sim_motors(motor, pwm_max),

@@ -7,13 +7,13 @@
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
 use controller_core::stability::ActuationDelay;
-use controller_core::{AnySubTask, ArmGeometry, Circle, Joint, JointTarget, Trajectory};
+use controller_core::{ArmGeometry, Circle, Trajectory};
 use firmware_example::board;
 use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig, SimEncoder, SimEncoders, SimMotors};
 use firmware_example::{Fault, ServoConfig, ServoLoop, State};
 use nalgebra::Vector3;
 
-type Servo = ServoLoop<SimEncoders, SimMotors, AnySubTask<f32>, Circle<f32>>;
+type Servo = board::Servo<SimEncoders, SimMotors, Circle<f32>>;
 
 const RATE_HZ: f32 = 10_000.0;
 const DT: f64 = 1e-4;
@@ -43,13 +43,6 @@ struct Hil {
     samples: Vec<Sample>,
 }
 
-fn subtask() -> AnySubTask<f32> {
-    AnySubTask::JointTarget(JointTarget {
-        joint: Joint::Second,
-        target: 1.0,
-    })
-}
-
 /// The board's loop at 10 kHz; `noise` counts of encoder noise (±, uniform) on every joint.
 fn hil(config: ServoConfig, noise: u16) -> Hil {
     let rig = Rig {
@@ -63,7 +56,8 @@ fn hil(config: ServoConfig, noise: u16) -> Hil {
     *encoders.2.spi_mut() = SimEncoder::new().with_noise(noise, 3);
     let mut servo = ServoLoop::new(
         config,
-        subtask(),
+        board::adaptation(),
+        board::null_space(),
         Circle::paper(),
         encoders,
         sim_motors(board::motor(), board::PWM_MAX),

@@ -3,7 +3,7 @@
 //! faults are read and cleared, and arming is refused when the rate is too slow.
 
 use controller_core::stability::{ActuationDelay, JointRange};
-use controller_core::{AnySubTask, Circle, DesiredSample, Input, Joint, JointTarget, StepError, Trajectory};
+use controller_core::{Circle, DesiredSample, Input, StepError, Trajectory};
 use firmware_example::board;
 use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig, SimEncoders, SimMotors};
 use firmware_example::{
@@ -11,7 +11,7 @@ use firmware_example::{
 };
 use nalgebra::{Vector2, Vector3};
 
-type Servo<R> = ServoLoop<SimEncoders, SimMotors, AnySubTask<f32>, R>;
+type Servo<R> = board::Servo<SimEncoders, SimMotors, R>;
 
 fn rig() -> Rig<f64> {
     Rig {
@@ -28,10 +28,8 @@ fn construct<R: Trajectory<f32>>(
 ) -> Result<Servo<R>, firmware_example::ConfigureError> {
     ServoLoop::new(
         config,
-        AnySubTask::JointTarget(JointTarget {
-            joint: Joint::Second,
-            target: 1.0,
-        }),
+        board::adaptation(),
+        board::null_space(),
         trajectory,
         sim_encoders(board::encoder()),
         sim_motors(board::motor(), board::PWM_MAX),

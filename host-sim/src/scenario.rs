@@ -9,8 +9,8 @@ use crate::faults::FaultSpec;
 use crate::plant::{ArmParams, Plant};
 use controller_core::model::dynamics::CoriolisForm;
 use controller_core::{
-    AdaptationConfig, AnySubTask, AnyTrajectory, ArmGeometry, Circle, ControllerConfig, DynamicParameters,
-    Gains, Joint, JointLimitBand, JointTarget, ModelKnowledge, NullSpaceLaw, ParameterBounds,
+    AdaptationConfig, AnyController, AnySubTask, AnyTrajectory, ArmGeometry, Circle, DynamicParameters,
+    Gains, Joint, JointLimitBand, JointTarget, ModelKnowledge, NullSpaceChoice, ParameterBounds,
     ParameterVector, QuinticMove, ToolOrientation,
 };
 use serde::{Deserialize, Serialize};
@@ -461,10 +461,8 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
 pub struct Built {
     /// The true arm.
     pub plant: Plant,
-    /// The controller's configuration (sample period = servo period in sampled mode).
-    pub config: ControllerConfig<f64>,
-    /// The sub-task handed to the controller.
-    pub subtask: AnySubTask<f64>,
+    /// The controller (sample period = servo period in sampled mode).
+    pub spec: controller_core::ControllerSpec<f64>,
     /// The monitored sub-task (None if the scenario has none).
     pub monitored_subtask: Option<AnySubTask<f64>>,
     /// x_d(t).
@@ -641,7 +639,8 @@ impl Scenario {
         let (geometry, params) = self.plant.resolve().map_err(|m| ("plant".to_string(), m))?;
         let plant = Plant { geometry, params };
         let c = &self.controller;
-        let mut config = ControllerConfig::<f64>::paper_adaptive(self.sample_period());
+        let mut spec = controller_core::ControllerSpec::<f64>::paper_adaptive(self.sample_period());
+        let config = &mut spec.config;
         config.geometry = ArmGeometry {
             link_lengths: geometry.link_lengths,
             gravity: c.gravity.unwrap_or(geometry.gravity),
@@ -652,16 +651,11 @@ impl Scenario {
             k_s: c.k_s,
         };
         config.torque_limit = c.torque_limit;
-        config.null_space = match c.null_space {
-            NullSpaceSpec::None => NullSpaceLaw::None,
-            NullSpaceSpec::Asymptotic => NullSpaceLaw::Asymptotic,
-            NullSpaceSpec::Remark4 => NullSpaceLaw::Remark4,
-        };
         config.coriolis = match c.coriolis {
             CoriolisSpec::Christoffel => CoriolisForm::Christoffel,
             CoriolisSpec::Paper => CoriolisForm::Paper,
         };
-        config.model = match c.kind {
+        spec.model = match c.kind {
             ControllerKind::Exact => ModelKnowledge::Exact(
                 c.known_parameters
                     .map(|v| DynamicParameters::from_vector(&ParameterVector::from(v)))
@@ -679,7 +673,17 @@ impl Scenario {
                 ModelKnowledge::Adaptive(a)
             }
         };
-        config.validate().map_err(|e| {
+        let monitored_subtask = self.monitored_subtask()?;
+        if let Some(subtask) = monitored_subtask {
+            spec.null_space = match c.null_space {
+                NullSpaceSpec::None => NullSpaceChoice::None,
+                NullSpaceSpec::Asymptotic => NullSpaceChoice::Asymptotic { subtask },
+                NullSpaceSpec::Remark4 => NullSpaceChoice::Remark4 { subtask },
+            };
+        } else {
+            spec.null_space = NullSpaceChoice::None;
+        }
+        AnyController::new(spec).map_err(|e| {
             let field = e.field();
             let field = match field {
                 "gains.alpha" => "controller.alpha".to_string(),
@@ -694,39 +698,6 @@ impl Scenario {
             };
             (field, e.to_string())
         })?;
-        let monitored_subtask = match &self.subtask {
-            SubTaskSpec::None => None,
-            SubTaskSpec::JointTarget { joint, target } => {
-                let joint = match joint {
-                    1 => Joint::First,
-                    2 => Joint::Second,
-                    _ => Joint::Third,
-                };
-                Some(AnySubTask::JointTarget(JointTarget {
-                    joint,
-                    target: *target,
-                }))
-            }
-            SubTaskSpec::ToolOrientation { target } => {
-                Some(AnySubTask::ToolOrientation(ToolOrientation { target: *target }))
-            }
-            SubTaskSpec::JointLimitBand { lower, upper } => {
-                if lower.iter().zip(upper).any(|(l, u)| l > u) {
-                    return Err((
-                        "subtask.lower".into(),
-                        "expected lower ≤ upper for every joint".into(),
-                    ));
-                }
-                Some(AnySubTask::JointLimitBand(JointLimitBand {
-                    lower: *lower,
-                    upper: *upper,
-                }))
-            }
-        };
-        let subtask = monitored_subtask.unwrap_or(AnySubTask::JointTarget(JointTarget {
-            joint: Joint::Second,
-            target: 0.0,
-        }));
         let trajectory = match &self.trajectory {
             TrajectorySpec::Circle {
                 center,
@@ -754,10 +725,42 @@ impl Scenario {
         };
         Ok(Built {
             plant,
-            config,
-            subtask,
+            spec,
             monitored_subtask,
             trajectory,
+        })
+    }
+
+    /// The scenario's sub-task (also logged when the null-space law ignores it).
+    fn monitored_subtask(&self) -> Result<Option<AnySubTask<f64>>, FieldError> {
+        Ok(match &self.subtask {
+            SubTaskSpec::None => None,
+            SubTaskSpec::JointTarget { joint, target } => {
+                let joint = match joint {
+                    1 => Joint::First,
+                    2 => Joint::Second,
+                    _ => Joint::Third,
+                };
+                Some(AnySubTask::JointTarget(JointTarget {
+                    joint,
+                    target: *target,
+                }))
+            }
+            SubTaskSpec::ToolOrientation { target } => {
+                Some(AnySubTask::ToolOrientation(ToolOrientation { target: *target }))
+            }
+            SubTaskSpec::JointLimitBand { lower, upper } => {
+                if lower.iter().zip(upper).any(|(l, u)| l > u) {
+                    return Err((
+                        "subtask.lower".into(),
+                        "expected lower ≤ upper for every joint".into(),
+                    ));
+                }
+                Some(AnySubTask::JointLimitBand(JointLimitBand {
+                    lower: *lower,
+                    upper: *upper,
+                }))
+            }
         })
     }
 
@@ -929,7 +932,7 @@ mod tests {
         assert_eq!(f.corrupt_samples.len(), 1);
         assert_eq!(f.missed_deadlines.and_then(|m| m.every), Some(7));
         assert!(s.build().is_ok_and(|b| matches!(
-            b.config.model,
+            b.spec.model,
             ModelKnowledge::Adaptive(a) if a.bounds.is_some()
         )));
         let again = parse(&s.to_toml(), "again").unwrap_or_else(|e| panic!("{e}"));

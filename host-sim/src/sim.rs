@@ -10,7 +10,7 @@ use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
 use controller_core::subtask::SubTask;
 use controller_core::{
-    AnySubTask, Controller, ModelKnowledge, NullSpaceLaw, ParameterVector, StepError, Trajectory,
+    AnyController, ModelKnowledge, NullSpaceChoice, ParameterVector, StepError, Trajectory,
 };
 use nalgebra::{SVector, Vector3};
 use rand::SeedableRng;
@@ -113,7 +113,7 @@ pub struct RunOptions {
     pub abort_error: Option<f64>,
 }
 
-type Ctrl = Controller<f64, AnySubTask<f64>>;
+type Ctrl = AnyController<f64>;
 
 struct Recorder<'a> {
     built: &'a Built,
@@ -158,7 +158,7 @@ impl Recorder<'_> {
             .unwrap_or(Vector3::repeat(f64::NAN));
         let m = dynamics::inertia(&self.plant.params, &trig);
         let mut v = 0.5 * e.norm_squared() + 0.5 * r.dot(&(m * r));
-        if self.built.config.null_space != NullSpaceLaw::None {
+        if self.built.spec.null_space != NullSpaceChoice::None {
             v += 0.5 * ys * ys;
         }
         let v1 = v;
@@ -209,9 +209,8 @@ pub fn run(scenario: &Scenario, options: RunOptions) -> Result<RunResult, String
 
 /// Runs an already built scenario (lets sweeps change the plant or the state).
 pub fn run_built(scenario: &Scenario, built: &Built, options: RunOptions) -> Result<RunResult, String> {
-    let controller =
-        Controller::new(built.config, built.subtask).map_err(|e| format!("controller configuration: {e}"))?;
-    let gamma = match &built.config.model {
+    let controller = AnyController::new(built.spec).map_err(|e| format!("controller configuration: {e}"))?;
+    let gamma = match &built.spec.model {
         ModelKnowledge::Adaptive(a) => Some(a.gamma),
         ModelKnowledge::Exact(_) => None,
     };
@@ -273,7 +272,7 @@ fn run_continuous(
 ) -> RunResult {
     let plant: Plant = built.plant;
     let mut evaluations = 0u64;
-    let (freeze, bounds) = match &built.config.model {
+    let (freeze, bounds) = match &built.spec.model {
         ModelKnowledge::Adaptive(a) => (a.freeze_when_saturated, a.bounds.as_ref()),
         ModelKnowledge::Exact(_) => (false, None),
     };

@@ -130,7 +130,7 @@ pub fn predict(
         _ => ActuationDelay::None,
     };
     Ok(check_sampled_data(
-        &built.config,
+        &built.spec.config,
         &built.plant.params,
         range,
         delay,

@@ -45,17 +45,20 @@ fn one_hour_at_10_khz_with_noise_and_projection() {
     let geometry = ArmGeometry::<f64>::paper();
     let truth = DynamicParameters::<f64>::paper();
     let phi = truth.to_vector();
-    let mut config = ControllerConfig::paper_adaptive(dt);
     let lower = ParameterVector::zeros();
     let upper = phi * 3.0;
-    if let ModelKnowledge::Adaptive(a) = &mut config.model {
-        a.bounds = Some(ParameterBounds { lower, upper });
-    }
-    let subtask = AnySubTask::JointTarget(JointTarget {
-        joint: Joint::Second,
+    let mut adaptation = AdaptationConfig::paper();
+    adaptation.bounds = Some(ParameterBounds { lower, upper });
+    let subtask = JointTarget {
+        joint: joint::Second,
         target: 1.0,
-    });
-    let mut controller = Controller::new(config, subtask).expect("valid configuration");
+    };
+    let mut controller = Controller::new(
+        ControllerConfig::paper(dt),
+        Adaptive::new(adaptation),
+        Asymptotic(subtask),
+    )
+    .expect("valid configuration");
     let circle = Circle::paper();
     let mut noise = Noise(0x9E37_79B9_7F4A_7C15);
     let mut x = SVector::<f64, 6>::from([0.1, 0.5, 1.5, 0.0, 0.0, 0.0]);

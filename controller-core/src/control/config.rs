@@ -1,27 +1,22 @@
-//! Controller configuration, validated once at construction.
+//! The controller's numbers (gains, geometry, limits), validated once at construction.
+//!
+//! The structural choices — known or adapted parameters, which null-space law, which sub-task —
+//! are not numbers: they are the type parameters of [`crate::Controller`] (see
+//! [`crate::control::adaptation`] and [`crate::control::null_space`]). Only at the boundary
+//! where a file or a user picks them at run time do they become values
+//! ([`crate::control::any::ControllerSpec`]).
 
 use crate::error::ConfigError;
 use crate::linalg::pseudo_inverse::SingularityConfig;
 use crate::model::dynamics::CoriolisForm;
-use crate::model::params::{ArmGeometry, DynamicParameters, ParameterVector};
+use crate::model::params::ArmGeometry;
 use crate::scalar::Real;
-
-/// Which null-space input h to use.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub enum NullSpaceLaw {
-    /// h = 0 and no y_s term in τ (the paper's simulation set 1).
-    None,
-    /// The paper's law (23) with the −y_s J_sᵀ term of (17)/(34): asymptotic sub-task.
-    Asymptotic,
-    /// The earlier law of Remark 4, h = −k_s [J_s P]ᵀ y_s, with the torque (18) of Remark 3
-    /// (no −y_s J_sᵀ term): ultimately bounded sub-task error. For comparison.
-    Remark4,
-}
 
 /// Control gains (all diagonal, as in the paper).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct Gains<T> {
     /// α = diag(α₁, α₂) of eq. (11), 1/s.
     pub alpha: [T; 2],
@@ -42,67 +37,55 @@ impl<T: Real> Gains<T> {
     }
 }
 
-/// Box bounds for φ̂ (parameter projection, the standard remedy for drift under noise).
+/// The ranges a step's inputs must lie in; anything outside, or non-finite, is rejected.
+///
+/// Every limit may be any finite positive number, `T::MAX` ("effectively none") included:
+/// the checks compare v/L against 1, so no square of a limit can overflow or underflow.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ParameterBounds<T: Real> {
-    /// Lower bounds, per entry of φ.
-    pub lower: ParameterVector<T>,
-    /// Upper bounds, per entry of φ.
-    pub upper: ParameterVector<T>,
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct InputLimits<T> {
+    /// |θᵢ| ≤ this, rad (at most [`crate::scalar::SIN_COS_F32_RANGE`], where the f32
+    /// trigonometry keeps its accuracy).
+    pub joint_angle: T,
+    /// |θ̇ᵢ| ≤ this, rad/s.
+    pub joint_velocity: T,
+    /// ‖x_d‖ ≤ this, m.
+    pub desired_position: T,
+    /// ‖ẋ_d‖ ≤ this, m/s.
+    pub desired_velocity: T,
+    /// ‖ẍ_d‖ ≤ this, m/s².
+    pub desired_acceleration: T,
 }
 
-/// The adaptive law (35) and its discretisation.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct AdaptationConfig<T: Real> {
-    /// Γ = diag(γ₁..γ₁₂).
-    pub gamma: ParameterVector<T>,
-    /// φ̂(0).
-    pub initial_estimate: ParameterVector<T>,
-    /// Anti-windup: hold φ̂ on samples where τ was clipped to its limits.
-    pub freeze_when_saturated: bool,
-    /// Optional projection of φ̂ into a box after every update.
-    pub bounds: Option<ParameterBounds<T>>,
-}
-
-impl<T: Real> AdaptationConfig<T> {
-    /// The paper's Γ for the nine parameters of (46) and γ = 10 for a₁..a₃ (the paper gives
-    /// none; see the notes), φ̂(0) = 0, no anti-windup, no projection.
-    pub fn paper() -> Self {
-        let g = [
-            0.1, 0.75, 1.5, 0.035, 1.1, 0.05, 40.0, 30.0, 30.0, 10.0, 10.0, 10.0,
-        ];
+impl<T: Real> Default for InputLimits<T> {
+    /// |θᵢ| ≤ 1000 rad, |θ̇ᵢ| ≤ 100 rad/s, ‖x_d‖ ≤ 10 m, ‖ẋ_d‖ ≤ 10 m/s, ‖ẍ_d‖ ≤ 1000 m/s².
+    fn default() -> Self {
         Self {
-            gamma: ParameterVector::from(g.map(T::lit)),
-            initial_estimate: ParameterVector::zeros(),
-            freeze_when_saturated: false,
-            bounds: None,
+            joint_angle: T::lit(1000.0),
+            joint_velocity: T::lit(100.0),
+            desired_position: T::lit(10.0),
+            desired_velocity: T::lit(10.0),
+            desired_acceleration: T::lit(1000.0),
         }
     }
 }
 
-/// Where Yφ's parameters come from.
+/// Every number the control law needs; one source of truth for each.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum ModelKnowledge<T: Real> {
-    /// Exact-model controller (17): φ known.
-    Exact(DynamicParameters<T>),
-    /// Adaptive controller (34) with update (35).
-    Adaptive(AdaptationConfig<T>),
-}
-
-/// Everything the controller needs; one source of truth for every number.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ControllerConfig<T: Real> {
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct ControllerConfig<T> {
     /// Link lengths and g.
     pub geometry: ArmGeometry<T>,
     /// α, K_r, k_s.
     pub gains: Gains<T>,
-    /// Exact or adaptive.
-    pub model: ModelKnowledge<T>,
-    /// Which h.
-    pub null_space: NullSpaceLaw,
-    /// Which C in the regressor.
+    /// Which C in the regressor (16).
+    #[cfg_attr(feature = "serde", serde(default))]
     pub coriolis: CoriolisForm,
-    /// Damped least squares near kinematic singularities.
+    /// Damped least squares near kinematic singularities (Remark 1), relative to the reach.
     pub singularity: SingularityConfig<T>,
     /// ε_s: below ‖J_s P‖² = ε_s the null-space input (23) fades out (condition 24).
     pub subtask_threshold: T,
@@ -110,37 +93,23 @@ pub struct ControllerConfig<T: Real> {
     pub torque_limit: [T; 3],
     /// Sample period T_s of `step` in s (used by the discrete update of φ̂).
     pub sample_period: T,
-    /// Steps with |θᵢ| above this (rad) are rejected (keeps f32 trigonometry exact).
-    pub max_abs_joint_angle: T,
-    /// Steps with |θ̇ᵢ| above this (rad/s) are rejected.
-    pub max_joint_velocity: T,
-    /// Steps with ‖x_d‖ above this (m) are rejected.
-    pub max_desired_position: T,
-    /// Steps with ‖ẋ_d‖ above this (m/s) are rejected.
-    pub max_desired_velocity: T,
-    /// Steps with ‖ẍ_d‖ above this (m/s²) are rejected.
-    pub max_desired_acceleration: T,
+    /// Input ranges of a step.
+    pub limits: InputLimits<T>,
 }
 
 impl<T: Real> ControllerConfig<T> {
-    /// The paper's adaptive controller with its sub-task law (Section V, set 2), at the given
-    /// sample period; torque limits 100 N·m.
-    pub fn paper_adaptive(sample_period: T) -> Self {
+    /// The paper's numbers (Section V) at the given sample period: its arm, α = 10, K_r = 20,
+    /// k_s = 5, Christoffel C, torque limits 100 N·m, default singularity handling and ranges.
+    pub fn paper(sample_period: T) -> Self {
         Self {
             geometry: ArmGeometry::paper(),
             gains: Gains::paper(),
-            model: ModelKnowledge::Adaptive(AdaptationConfig::paper()),
-            null_space: NullSpaceLaw::Asymptotic,
             coriolis: CoriolisForm::Christoffel,
             singularity: SingularityConfig::default(),
             subtask_threshold: T::lit(1e-3),
             torque_limit: [T::lit(100.0); 3],
             sample_period,
-            max_abs_joint_angle: T::lit(1000.0),
-            max_joint_velocity: T::lit(100.0),
-            max_desired_position: T::lit(10.0),
-            max_desired_velocity: T::lit(10.0),
-            max_desired_acceleration: T::lit(1000.0),
+            limits: InputLimits::default(),
         }
     }
 
@@ -168,42 +137,14 @@ impl<T: Real> ControllerConfig<T> {
             positive(t, "torque_limit")?;
         }
         positive(self.sample_period, "sample_period")?;
-        positive(self.max_joint_velocity, "max_joint_velocity")?;
-        positive(self.max_desired_position, "max_desired_position")?;
-        positive(self.max_desired_velocity, "max_desired_velocity")?;
-        positive(self.max_desired_acceleration, "max_desired_acceleration")?;
-        positive(self.max_abs_joint_angle, "max_abs_joint_angle")?;
-        if self.max_abs_joint_angle.to_f64() > crate::scalar::SIN_COS_F32_RANGE as f64 {
-            return Err(ConfigError::Inconsistent("max_abs_joint_angle"));
-        }
-        match &self.model {
-            ModelKnowledge::Exact(p) => {
-                let all = p.to_vector();
-                if !all.iter().all(|v| v.finite()) {
-                    return Err(ConfigError::NotFinite("model.parameters"));
-                }
-            }
-            ModelKnowledge::Adaptive(a) => {
-                for g in a.gamma.iter() {
-                    positive(*g, "model.gamma")?;
-                }
-                if !a.initial_estimate.iter().all(|v| v.finite()) {
-                    return Err(ConfigError::NotFinite("model.initial_estimate"));
-                }
-                if let Some(b) = &a.bounds {
-                    for ((lo, hi), x) in b.lower.iter().zip(b.upper.iter()).zip(a.initial_estimate.iter()) {
-                        if !(lo.finite() && hi.finite()) {
-                            return Err(ConfigError::NotFinite("model.bounds"));
-                        }
-                        if lo > hi {
-                            return Err(ConfigError::Inconsistent("model.bounds"));
-                        }
-                        if x < lo || x > hi {
-                            return Err(ConfigError::Inconsistent("model.initial_estimate"));
-                        }
-                    }
-                }
-            }
+        let l = &self.limits;
+        positive(l.joint_angle, "limits.joint_angle")?;
+        positive(l.joint_velocity, "limits.joint_velocity")?;
+        positive(l.desired_position, "limits.desired_position")?;
+        positive(l.desired_velocity, "limits.desired_velocity")?;
+        positive(l.desired_acceleration, "limits.desired_acceleration")?;
+        if l.joint_angle.to_f64() > crate::scalar::SIN_COS_F32_RANGE as f64 {
+            return Err(ConfigError::Inconsistent("limits.joint_angle"));
         }
         Ok(())
     }

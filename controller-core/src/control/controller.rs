@@ -1,22 +1,31 @@
 //! The stateful controller: one `step` per servo tick (inputs validated, state kept).
+//!
+//! `Controller<T, L, N>` carries its structural choices as types, the way typestate driver
+//! crates carry their mode: `L` the parameter law ([`ExactModel`](super::adaptation::ExactModel)
+//! or [`Adaptive`](super::adaptation::Adaptive)), `N` the null-space law
+//! ([`NoSubTask`](super::null_space::NoSubTask), [`Asymptotic`](super::null_space::Asymptotic)
+//! or [`Remark4`](super::null_space::Remark4)) with its sub-task. Every combination compiles to
+//! its own step in which those choices are constants.
 
-use super::config::{ControllerConfig, ModelKnowledge, NullSpaceLaw};
-use super::law::{evaluate_for, Evaluation, Flags, Shape};
+use super::adaptation::ParameterLaw;
+use super::config::ControllerConfig;
+use super::law::{evaluate, Evaluation, Flags, LawParameters};
+use super::null_space::NullSpace;
 use crate::error::{ConfigError, Input, StepError};
-use crate::model::params::{ParameterVector, PARAMETER_COUNT};
+use crate::model::params::ParameterVector;
+use crate::model::trig::JointTrig;
 use crate::scalar::{all_finite, Real};
-use crate::subtask::SubTask;
 use crate::trajectory::{DesiredSample, Trajectory};
 use nalgebra::{Vector2, Vector3};
 
-/// What a step returns: the torque to apply and what the law saw.
+/// What a step returns: the torque to apply and the errors the law drives to zero.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepOutput<T: Real> {
     /// τ, clipped to the torque limits, N·m.
     pub torque: Vector3<T>,
-    /// e = x_d − x, m.
+    /// e = x_d − x (9), m.
     pub task_error: Vector2<T>,
-    /// r, rad/s.
+    /// r = r_a − θ̇ (14), rad/s.
     pub filtered_error: Vector3<T>,
     /// y_s (0 without a sub-task).
     pub subtask_value: T,
@@ -26,40 +35,55 @@ pub struct StepOutput<T: Real> {
     pub flags: Flags,
 }
 
-/// The exact-model (17) or adaptive (34)–(35) task-space controller with null-space input.
+/// What the law computed on its way to τ, for whoever debugs a servo
+/// ([`Controller::step_diagnosed`]): no need to evaluate the law again. Not part of
+/// [`StepOutput`] because keeping these values live to the end of the step costs the plain
+/// step 40–55 instructions on an M4F.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepDiagnostics<T: Real> {
+    /// τ as the law demanded it, before the clip, N·m.
+    pub demanded_torque: Vector3<T>,
+    /// r_a (13), rad/s.
+    pub reference_velocity: Vector3<T>,
+    /// ṙ_a, rad/s².
+    pub reference_acceleration: Vector3<T>,
+    /// h, the null-space input of (23) or Remark 4 (zero without a sub-task), rad/s.
+    pub null_space_input: Vector3<T>,
+}
+
+/// The task-space controller (17) or (34)–(35) with null-space law `N`.
 #[derive(Clone, Debug)]
-pub struct Controller<T: Real, S> {
+pub struct Controller<T: Real, L, N> {
     config: ControllerConfig<T>,
-    subtask: S,
-    /// φ for the exact-model law, φ̂ for the adaptive one.
-    parameters: ParameterVector<T>,
-    /// Γ T_s, the per-sample gain of the discrete update (zero for the exact-model law).
-    gamma_dt: ParameterVector<T>,
-    /// 1/L² for the input ranges L of the configuration (angle, joint speed, x_d, ẋ_d, ẍ_d).
+    law: LawParameters<T>,
+    parameters: L,
+    null_space: N,
+    /// 1/L² for the input limits L (angle, joint speed, x_d, ẋ_d, ẍ_d).
     range_weights: [T; 5],
 }
 
-impl<T: Real, S: SubTask<T>> Controller<T, S> {
-    /// Validates `config` and builds the controller (φ̂ = φ̂(0) for the adaptive law).
-    pub fn new(config: ControllerConfig<T>, subtask: S) -> Result<Self, ConfigError> {
+impl<T: Real, L: ParameterLaw<T>, N: NullSpace<T>> Controller<T, L, N> {
+    /// Validates the configuration, the parameter law and the sub-task, and builds the
+    /// controller (φ̂ = φ̂(0) for the adaptive law). The error names the first bad field.
+    pub fn new(config: ControllerConfig<T>, mut parameters: L, null_space: N) -> Result<Self, ConfigError> {
         config.validate()?;
-        let (parameters, gamma_dt) = match &config.model {
-            ModelKnowledge::Exact(p) => (p.to_vector(), ParameterVector::zeros()),
-            ModelKnowledge::Adaptive(a) => (a.initial_estimate, a.gamma * config.sample_period),
-        };
+        parameters.validate()?;
+        null_space.validate()?;
+        parameters.prepare(config.sample_period);
+        let l = &config.limits;
         let range_weights = [
-            config.max_abs_joint_angle,
-            config.max_joint_velocity,
-            config.max_desired_position,
-            config.max_desired_velocity,
-            config.max_desired_acceleration,
+            l.joint_angle,
+            l.joint_velocity,
+            l.desired_position,
+            l.desired_velocity,
+            l.desired_acceleration,
         ]
-        .map(|l| T::one() / (l * l));
+        .map(|limit| T::one() / (limit * limit));
         Ok(Self {
+            law: LawParameters::new(&config),
             config,
-            subtask,
             parameters,
-            gamma_dt,
+            null_space,
             range_weights,
         })
     }
@@ -69,14 +93,38 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
         &self.config
     }
 
+    /// The parameter law (φ known, or the adaptation and its estimate).
+    pub fn parameter_law(&self) -> &L {
+        &self.parameters
+    }
+
+    /// The null-space law and its sub-task.
+    pub fn null_space(&self) -> &N {
+        &self.null_space
+    }
+
+    /// Replaces the null-space law (e.g. a new sub-task target); refused, with nothing
+    /// changed, if its settings are invalid.
+    pub fn set_null_space(&mut self, null_space: N) -> Result<(), ConfigError> {
+        null_space.validate()?;
+        self.null_space = null_space;
+        Ok(())
+    }
+
     /// φ (exact model) or the current estimate φ̂ (adaptive).
     pub fn parameters(&self) -> &ParameterVector<T> {
-        &self.parameters
+        self.parameters.parameters()
+    }
+
+    /// Sets φ̂ (e.g. restored from flash). Refused, with φ̂ unchanged, if non-finite or outside
+    /// the configured bounds, and always for the exact-model law.
+    pub fn set_parameters(&mut self, phi: ParameterVector<T>) -> Result<(), ConfigError> {
+        self.parameters.set_parameters(phi)
     }
 
     /// Changes the torque limits at run time (e.g. a drive's thermal current foldback), so
     /// that clipping — and with it anti-windup — happens here rather than unseen in the drive.
-    /// Rejected, with the limits unchanged, unless every limit is finite and positive.
+    /// Refused, with the limits unchanged, unless every limit is finite and positive.
     pub fn set_torque_limit(&mut self, limit: [T; 3]) -> Result<(), ConfigError> {
         if limit.iter().all(|l| l.finite() && *l > T::zero()) {
             self.config.torque_limit = limit;
@@ -84,28 +132,6 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
         } else {
             Err(ConfigError::NotPositive("torque_limit"))
         }
-    }
-
-    /// Sets φ̂ (e.g. restored from flash). Rejected, with φ̂ unchanged, if non-finite or
-    /// outside the configured bounds.
-    pub fn set_parameters(&mut self, phi: ParameterVector<T>) -> Result<(), ConfigError> {
-        if !phi.iter().all(|v| v.finite()) {
-            return Err(ConfigError::NotFinite("parameters"));
-        }
-        if let ModelKnowledge::Adaptive(a) = &self.config.model {
-            if let Some(b) = &a.bounds {
-                if phi
-                    .iter()
-                    .zip(b.lower.iter())
-                    .zip(b.upper.iter())
-                    .any(|((x, lo), hi)| x < lo || x > hi)
-                {
-                    return Err(ConfigError::Inconsistent("parameters"));
-                }
-            }
-        }
-        self.parameters = phi;
-        Ok(())
     }
 
     /// Checks a measurement and a desired sample against the configured ranges.
@@ -116,11 +142,11 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
         theta_dot: &Vector3<T>,
         desired: &DesiredSample<T>,
     ) -> Result<(), StepError> {
-        let c = &self.config;
-        // Fast path: every |vᵢ| ≤ L holds if Σ (vᵢ/L)² ≤ 1 over all the inputs; with ½ as
-        // the threshold no rounding can let a value past its limit. One compare (false for
-        // NaN and ∞); the ranges are wide, so it holds in normal operation. Only when it
-        // fails does the exact check below decide, and name the input.
+        // Fast path: every |vᵢ| ≤ L holds if Σ (vᵢ/L)² ≤ 1 over all the inputs; with ½ as the
+        // threshold no rounding can let a value past its limit. One compare, false for NaN and
+        // ∞ — also when a limit so large or so small that 1/L² under- or overflows makes a
+        // product 0·∞ or ∞ — so the ranges, wide in normal operation, cost one compare. Only
+        // when it fails does the exact check below decide, and name the input.
         let [w_angle, w_speed, w_position, w_velocity, w_acceleration] = self.range_weights;
         let load = theta.norm_squared() * w_angle
             + theta_dot.norm_squared() * w_speed
@@ -130,39 +156,11 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
         if load <= T::lit(0.5) {
             return Ok(());
         }
-        let within = |v: &Vector3<T>, limit: T, input: Input| {
-            if !v.iter().all(|x| x.finite()) {
-                Err(StepError::NonFinite(input))
-            } else if v.iter().any(|x| x.abs() > limit) {
-                Err(StepError::OutOfRange(input))
-            } else {
-                Ok(())
-            }
-        };
-        within(theta, c.max_abs_joint_angle, Input::JointPosition)?;
-        within(theta_dot, c.max_joint_velocity, Input::JointVelocity)?;
-        let norm_within = |v: &Vector2<T>, limit: T, input: Input| {
-            if !(v.x.finite() && v.y.finite()) {
-                Err(StepError::NonFinite(input))
-            } else if v.norm_squared() > limit * limit {
-                Err(StepError::OutOfRange(input))
-            } else {
-                Ok(())
-            }
-        };
-        norm_within(&desired.position, c.max_desired_position, Input::DesiredPosition)?;
-        norm_within(&desired.velocity, c.max_desired_velocity, Input::DesiredVelocity)?;
-        norm_within(
-            &desired.acceleration,
-            c.max_desired_acceleration,
-            Input::DesiredAcceleration,
-        )?;
-        Ok(())
+        validate_exactly(&self.config, theta, theta_dot, desired)
     }
 
-    /// Evaluates the law at `phi` without changing any state (used by continuous-time
-    /// simulation, where φ̂ is part of the ODE state).
-    #[inline(always)]
+    /// Evaluates the law at `phi` without changing any state (continuous-time simulation,
+    /// where φ̂ is part of the ODE state). The same law as [`Self::step`], before the clip.
     pub fn evaluate_with(
         &self,
         phi: &ParameterVector<T>,
@@ -174,21 +172,18 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
         if !all_finite(phi.iter().copied()) {
             return Err(StepError::Numerical);
         }
-        let shape = Shape::of(&self.config, &self.subtask);
-        let ev = evaluate_for(&self.config, &self.subtask, phi, theta, theta_dot, desired, shape);
-        if all_finite(ev.torque.iter().chain(ev.regressor_transpose_r.iter()).copied()) {
+        let trig = JointTrig::new(theta);
+        let ev = evaluate(&self.law, &self.null_space, phi, &trig, theta, theta_dot, desired);
+        if all_finite(<[T; 3]>::from(ev.torque)) {
             Ok(ev)
         } else {
             Err(StepError::Numerical)
         }
     }
 
-    /// φ̂̇ = Γ Yᵀ r (35); zero for the exact-model law.
+    /// φ̂̇ = Γ Yᵀ r (35) at an evaluation; zero for the exact-model law.
     pub fn parameter_rate(&self, ev: &Evaluation<T>) -> ParameterVector<T> {
-        match &self.config.model {
-            ModelKnowledge::Exact(_) => ParameterVector::zeros(),
-            ModelKnowledge::Adaptive(a) => a.gamma.component_mul(&ev.regressor_transpose_r),
-        }
+        self.parameters.rate(&ev.regressor, &ev.filtered_error)
     }
 
     /// τ clipped to the torque limits, and whether it was clipped.
@@ -202,110 +197,97 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
     }
 
     /// One servo tick: validates the inputs, evaluates the law with the current φ̂, clips τ,
-    /// and advances φ̂ by one sample period.
-    ///
-    /// The update (35) is discretised by forward Euler, φ̂ₖ₊₁ = φ̂ₖ + T_s Γ Yₖᵀ rₖ: τₖ uses
-    /// only data available at sample k (what a zero-order hold applies), costs one
-    /// multiply-add per parameter, and is accurate because φ̂ moves slowly compared with
-    /// the servo rate. On any error nothing is changed.
+    /// and advances φ̂ by one sample period (the law `L` says how). On any error nothing is
+    /// changed.
+    #[inline(never)]
     pub fn step(
         &mut self,
         theta: &Vector3<T>,
         theta_dot: &Vector3<T>,
         desired: &DesiredSample<T>,
     ) -> Result<StepOutput<T>, StepError> {
-        // The configuration's shape picks one compiled copy of the whole step, in which it is
-        // a constant, so that no branch on it is left in the law (firmware-example/bench/LEVERS.md
-        // has the measurements: one copy per sub-task joint as well would save another ~25
-        // instructions for 29 KB more Flash, and was not kept).
-        let shape = Shape::of(&self.config, &self.subtask);
-        match (shape.adaptive, shape.null_space) {
-            (true, NullSpaceLaw::None) => self.step_as::<true, false>(theta, theta_dot, desired),
-            (false, NullSpaceLaw::None) => self.step_as::<false, false>(theta, theta_dot, desired),
-            (true, _) => self.step_as::<true, true>(theta, theta_dot, desired),
-            (false, _) => self.step_as::<false, true>(theta, theta_dot, desired),
-        }
+        self.validate_inputs(theta, theta_dot, desired)?;
+        let trig = JointTrig::new(theta);
+        self.step_validated(&trig, theta, theta_dot, desired)
+            .map(|(out, _)| out)
     }
 
-    /// [`Self::step`] compiled for one shape: the adaptive law or not, with a sub-task or not.
+    /// [`Self::step`] that also returns the unclipped τ, r_a, ṙ_a and h.
     #[inline(never)]
-    fn step_as<const ADAPTIVE: bool, const SUBTASK: bool>(
+    pub fn step_diagnosed(
         &mut self,
         theta: &Vector3<T>,
         theta_dot: &Vector3<T>,
         desired: &DesiredSample<T>,
-    ) -> Result<StepOutput<T>, StepError> {
-        // φ̂ is finite by construction (checked on every update and in `set_parameters`),
-        // so only the inputs and the outputs need checking here.
+    ) -> Result<(StepOutput<T>, StepDiagnostics<T>), StepError> {
         self.validate_inputs(theta, theta_dot, desired)?;
-        // Read again rather than passed from `step` (a few loads; passing it cost 17).
-        let runtime = Shape::of(&self.config, &self.subtask);
-        let shape = Shape {
-            adaptive: ADAPTIVE,
-            null_space: if SUBTASK {
-                runtime.null_space
-            } else {
-                NullSpaceLaw::None
-            },
-            unit: if SUBTASK { runtime.unit } else { None },
-        };
-        let ev = evaluate_for(
-            &self.config,
-            &self.subtask,
-            &self.parameters,
+        let trig = JointTrig::new(theta);
+        self.step_validated(&trig, theta, theta_dot, desired)
+    }
+
+    /// [`Self::step`] with the sines and cosines of θ computed by the caller, who shares them
+    /// with other per-tick work (a momentum observer, say). `trig` must be `JointTrig::new(θ)`.
+    #[inline(never)]
+    pub fn step_with_trig(
+        &mut self,
+        trig: &JointTrig<T>,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<StepOutput<T>, StepError> {
+        self.validate_inputs(theta, theta_dot, desired)?;
+        self.step_validated(trig, theta, theta_dot, desired)
+            .map(|(out, _)| out)
+    }
+
+    /// The step after validation; the caller drops the diagnostics it does not want (and the
+    /// optimiser the work of keeping them).
+    #[inline(always)]
+    fn step_validated(
+        &mut self,
+        trig: &JointTrig<T>,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<(StepOutput<T>, StepDiagnostics<T>), StepError> {
+        // φ̂ is finite by construction (checked on every update and in `set_parameters`), so
+        // only the inputs and the outputs need checking here.
+        let ev = evaluate(
+            &self.law,
+            &self.null_space,
+            self.parameters.parameters(),
+            trig,
             theta,
             theta_dot,
             desired,
-            shape,
         );
         if !all_finite(<[T; 3]>::from(ev.torque)) {
             return Err(StepError::Numerical);
         }
         let (torque, saturated) = self.saturate(&ev.torque);
-        let mut flags = ev.flags;
+        let mut flags = ev.flags();
         flags.saturated = saturated;
-        if let (true, ModelKnowledge::Adaptive(a)) = (ADAPTIVE, &self.config.model) {
-            if saturated && a.freeze_when_saturated {
-                flags.adaptation_limited = true;
-            } else {
-                // One pass over plain arrays (nalgebra's strided iterators are not reliably
-                // unrolled), with the Σ x·0 finiteness check of `all_finite` riding along.
-                let mut next: [T; PARAMETER_COUNT] = self.parameters.into();
-                let gamma_dt: [T; PARAMETER_COUNT] = self.gamma_dt.into();
-                let direction: [T; PARAMETER_COUNT] = ev.regressor_transpose_r.into();
-                let mut finite = T::zero();
-                for ((x, g), y) in next.iter_mut().zip(gamma_dt).zip(direction) {
-                    *x += g * y;
-                    finite += *x * T::zero();
-                }
-                if finite != T::zero() {
-                    return Err(StepError::Numerical);
-                }
-                if let Some(b) = &a.bounds {
-                    let (lower, upper): ([T; PARAMETER_COUNT], [T; PARAMETER_COUNT]) =
-                        (b.lower.into(), b.upper.into());
-                    for ((x, lo), hi) in next.iter_mut().zip(lower).zip(upper) {
-                        flags.adaptation_limited |= (*x < lo) | (*x > hi);
-                        *x = if *x < lo {
-                            lo
-                        } else if *x > hi {
-                            hi
-                        } else {
-                            *x
-                        };
-                    }
-                }
-                self.parameters = ParameterVector::from(next);
-            }
+        if L::ADAPTIVE {
+            flags.adaptation_limited =
+                self.parameters
+                    .update(&ev.regressor, &ev.filtered_error, saturated)?;
         }
-        Ok(StepOutput {
+        let reference = &ev.reference;
+        let diagnostics = StepDiagnostics {
+            demanded_torque: ev.torque,
+            reference_velocity: reference.velocity,
+            reference_acceleration: reference.acceleration,
+            null_space_input: reference.null_space_input,
+        };
+        let out = StepOutput {
             torque,
             task_error: ev.task_error,
             filtered_error: ev.filtered_error,
-            subtask_value: ev.subtask_value,
-            manipulability_sq: ev.manipulability_sq,
+            subtask_value: reference.subtask_value,
+            manipulability_sq: reference.manipulability_sq,
             flags,
-        })
+        };
+        Ok((out, diagnostics))
     }
 
     /// [`Self::step`] with x_d, ẋ_d, ẍ_d sampled from `trajectory` at time `t` (s).
@@ -320,5 +302,112 @@ impl<T: Real, S: SubTask<T>> Controller<T, S> {
             return Err(StepError::NonFinite(Input::Time));
         }
         self.step(theta, theta_dot, &trajectory.sample(t))
+    }
+}
+
+/// The exact range check, when the one-compare fast path could not decide. Components are
+/// compared with their limit as they are; a norm ‖v‖ ≤ L as Σ (vᵢ/L)² ≤ 1 after checking
+/// max |vᵢ| ≤ L, so that no square overflows or underflows whatever the (finite, positive) L.
+#[inline(never)]
+fn validate_exactly<T: Real>(
+    config: &ControllerConfig<T>,
+    theta: &Vector3<T>,
+    theta_dot: &Vector3<T>,
+    desired: &DesiredSample<T>,
+) -> Result<(), StepError> {
+    let l = &config.limits;
+    let within = |v: &Vector3<T>, limit: T, input: Input| {
+        if !v.iter().all(|x| x.finite()) {
+            Err(StepError::NonFinite(input))
+        } else if v.iter().any(|x| x.abs() > limit) {
+            Err(StepError::OutOfRange(input))
+        } else {
+            Ok(())
+        }
+    };
+    within(theta, l.joint_angle, Input::JointPosition)?;
+    within(theta_dot, l.joint_velocity, Input::JointVelocity)?;
+    let norm_within = |v: &Vector2<T>, limit: T, input: Input| {
+        if !(v.x.finite() && v.y.finite()) {
+            return Err(StepError::NonFinite(input));
+        }
+        if v.x.abs() > limit || v.y.abs() > limit {
+            return Err(StepError::OutOfRange(input));
+        }
+        let (a, b) = (v.x / limit, v.y / limit);
+        if a * a + b * b > T::one() {
+            Err(StepError::OutOfRange(input))
+        } else {
+            Ok(())
+        }
+    };
+    norm_within(&desired.position, l.desired_position, Input::DesiredPosition)?;
+    norm_within(&desired.velocity, l.desired_velocity, Input::DesiredVelocity)?;
+    norm_within(
+        &desired.acceleration,
+        l.desired_acceleration,
+        Input::DesiredAcceleration,
+    )
+}
+
+/// What a servo loop needs of a controller, whichever its type parameters: implemented by
+/// every [`Controller`] and by [`crate::AnyController`].
+pub trait TaskController<T: Real> {
+    /// The configuration in force.
+    fn config(&self) -> &ControllerConfig<T>;
+    /// φ or φ̂.
+    fn parameters(&self) -> &ParameterVector<T>;
+    /// Sets φ̂; see [`Controller::set_parameters`].
+    fn set_parameters(&mut self, phi: ParameterVector<T>) -> Result<(), ConfigError>;
+    /// See [`Controller::set_torque_limit`].
+    fn set_torque_limit(&mut self, limit: [T; 3]) -> Result<(), ConfigError>;
+    /// See [`Controller::step`].
+    fn step(
+        &mut self,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<StepOutput<T>, StepError>;
+    /// See [`Controller::step_with_trig`].
+    fn step_with_trig(
+        &mut self,
+        trig: &JointTrig<T>,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<StepOutput<T>, StepError>;
+}
+
+impl<T: Real, L: ParameterLaw<T>, N: NullSpace<T>> TaskController<T> for Controller<T, L, N> {
+    fn config(&self) -> &ControllerConfig<T> {
+        Controller::config(self)
+    }
+    fn parameters(&self) -> &ParameterVector<T> {
+        Controller::parameters(self)
+    }
+    fn set_parameters(&mut self, phi: ParameterVector<T>) -> Result<(), ConfigError> {
+        Controller::set_parameters(self, phi)
+    }
+    fn set_torque_limit(&mut self, limit: [T; 3]) -> Result<(), ConfigError> {
+        Controller::set_torque_limit(self, limit)
+    }
+    #[inline(always)]
+    fn step(
+        &mut self,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<StepOutput<T>, StepError> {
+        Controller::step(self, theta, theta_dot, desired)
+    }
+    #[inline(always)]
+    fn step_with_trig(
+        &mut self,
+        trig: &JointTrig<T>,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<StepOutput<T>, StepError> {
+        Controller::step_with_trig(self, trig, theta, theta_dot, desired)
     }
 }

@@ -7,29 +7,57 @@
 //! max(w, λ⁴) > 0, so the 2×2 inverse never divides by a number near zero.
 
 use crate::model::kinematics::Kinematics;
+use crate::model::params::ArmGeometry;
 use crate::scalar::Real;
 use nalgebra::{Matrix2, Matrix3, Matrix3x2, Vector2, Vector3};
 
-/// How the pseudo-inverse behaves near a kinematic singularity (Remark 1).
+/// How the pseudo-inverse behaves near a kinematic singularity (Remark 1), relative to the
+/// arm's size so that one setting suits any arm: det(JJᵀ) scales with L⁴ and the damping λ²
+/// with L², where L = l₁ + l₂ + l₃ is the reach.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct SingularityConfig<T> {
-    /// ε: damping starts when det(JJᵀ) < ε, in m⁴.
+    /// ε/L⁴: damping starts when det(JJᵀ) < ε.
     pub det_threshold: T,
-    /// λ²_max: the damping at det(JJᵀ) = 0, in m².
+    /// λ²_max/L²: the damping at det(JJᵀ) = 0.
     pub max_damping: T,
 }
 
 impl<T: Real> Default for SingularityConfig<T> {
-    /// ε = 10⁻³ m⁴ (for the paper's arm: smallest singular value ≈ 2.5 cm at full reach,
-    /// so ‖J⁺‖ ≤ 41 rad/m before damping starts), λ²_max = 10⁻² m² (‖J⁺‖ ≤ 1/(2λ) = 5 rad/m
-    /// at the singularity itself).
+    /// ε = 10⁻³ L⁴, λ²_max = 10⁻² L². For the paper's arm (L = 1.06 m): ε = 1.26·10⁻³ m⁴,
+    /// i.e. the smallest singular value of J is ≈ 2.8 cm at full reach when damping starts
+    /// (‖J⁺‖ ≤ 36 rad/m before it), and ‖J⁺‖ ≤ 1/(2λ) = 4.7 rad/m at the singularity itself.
     fn default() -> Self {
         Self {
             det_threshold: T::lit(1e-3),
             max_damping: T::lit(1e-2),
         }
     }
+}
+
+impl<T: Real> SingularityConfig<T> {
+    /// The absolute thresholds for an arm of this geometry.
+    pub fn for_arm(&self, geometry: &ArmGeometry<T>) -> SingularityThresholds<T> {
+        let [l1, l2, l3] = geometry.link_lengths;
+        let reach = l1 + l2 + l3;
+        let reach_sq = reach * reach;
+        SingularityThresholds {
+            det_threshold: self.det_threshold * reach_sq * reach_sq,
+            max_damping: self.max_damping * reach_sq,
+        }
+    }
+}
+
+/// [`SingularityConfig`] in absolute units for one arm.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct SingularityThresholds<T> {
+    /// ε: damping starts when det(JJᵀ) < ε, m⁴.
+    pub det_threshold: T,
+    /// λ²_max: the damping at det(JJᵀ) = 0, m².
+    pub max_damping: T,
 }
 
 /// J⁺ at one state, with what is needed to apply d(J⁺)/dt and P to vectors.
@@ -50,7 +78,7 @@ pub struct PseudoInverse<T: Real> {
 impl<T: Real> PseudoInverse<T> {
     /// J⁺ from J and J̇ (eq. 7, damped near singularities).
     #[inline(always)]
-    pub fn new(kin: &Kinematics<T>, config: &SingularityConfig<T>) -> Self {
+    pub fn new(kin: &Kinematics<T>, config: &SingularityThresholds<T>) -> Self {
         let j = &kin.jacobian;
         let jd = &kin.jacobian_dot;
         let r0 = j.row(0);

@@ -13,6 +13,8 @@ use nalgebra::{Matrix3, Vector3};
 /// Which factorisation C(θ, θ̇) of the centripetal–Coriolis forces to use.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum CoriolisForm {
     /// Christoffel symbols of the corrected M (default; see the notes).
     #[default]

@@ -13,6 +13,8 @@ pub type ParameterVector<T> = SVector<T, PARAMETER_COUNT>;
 /// What the controller knows exactly: link lengths (eq. 47) and the gravity constant.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct ArmGeometry<T> {
     /// Link lengths l₁, l₂, l₃ in m.
     pub link_lengths: [T; 3],
@@ -46,6 +48,8 @@ impl<T: Real> ArmGeometry<T> {
 /// The lumped dynamic parameters of the 3R arm (Section V, corrected M: see the notes).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct DynamicParameters<T> {
     /// β₁, β₂, β₃ in kg·m².
     pub beta: [T; 3],
@@ -95,6 +99,8 @@ impl<T: Real> DynamicParameters<T> {
 /// the joint axes) and its length.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct PhysicalParameters<T> {
     /// Link masses m₁..m₃ in kg.
     pub mass: [T; 3],

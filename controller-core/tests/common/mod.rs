@@ -21,13 +21,47 @@ pub fn paper_subtask() -> AnySubTask<f64> {
     })
 }
 
-/// An exact-model configuration with wide limits (the identities hold for unclipped τ).
-pub fn exact_config(law: NullSpaceLaw) -> ControllerConfig<f64> {
-    let mut c = ControllerConfig::paper_adaptive(1e-4);
-    c.model = ModelKnowledge::Exact(params());
-    c.null_space = law;
-    c.torque_limit = [1e9; 3];
-    c
+/// Law (23) with the paper's sub-task.
+pub fn asymptotic() -> NullSpaceChoice<f64> {
+    NullSpaceChoice::Asymptotic {
+        subtask: paper_subtask(),
+    }
+}
+
+/// Remark 4's law with the paper's sub-task.
+pub fn remark4() -> NullSpaceChoice<f64> {
+    NullSpaceChoice::Remark4 {
+        subtask: paper_subtask(),
+    }
+}
+
+/// An exact-model controller with wide limits (the identities hold for unclipped τ).
+pub fn exact_spec(null_space: NullSpaceChoice<f64>) -> ControllerSpec<f64> {
+    let mut s = ControllerSpec::paper_adaptive(1e-4);
+    s.model = ModelKnowledge::Exact(params());
+    s.null_space = null_space;
+    s.config.torque_limit = [1e9; 3];
+    s
+}
+
+/// [`exact_spec`] built.
+pub fn exact(null_space: NullSpaceChoice<f64>) -> AnyController<f64> {
+    AnyController::new(exact_spec(null_space)).expect("valid")
+}
+
+/// The paper's adaptive controller (set 2) at 10 kHz with its parameters changed by `edit`.
+pub fn adaptive_with(edit: impl FnOnce(&mut ControllerSpec<f64>)) -> AnyController<f64> {
+    let mut s = ControllerSpec::paper_adaptive(1e-4);
+    edit(&mut s);
+    AnyController::new(s).expect("valid")
+}
+
+/// The adaptation settings of a spec (panics for an exact-model spec: tests only).
+pub fn adaptation(spec: &mut ControllerSpec<f64>) -> &mut AdaptationConfig<f64> {
+    match &mut spec.model {
+        ModelKnowledge::Adaptive(a) => a,
+        ModelKnowledge::Exact(_) => panic!("not adaptive"),
+    }
 }
 
 /// Plant state [θ, θ̇] → [θ̇, θ̈] under torque τ.

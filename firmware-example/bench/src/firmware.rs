@@ -10,29 +10,31 @@
 mod harness;
 mod servo;
 
-use controller_core::control::law::{evaluate, Evaluation};
-use controller_core::linalg::pseudo_inverse::PseudoInverse;
+use controller_core::control::law::{evaluate, Evaluation, LawParameters};
+use controller_core::linalg::pseudo_inverse::{PseudoInverse, SingularityThresholds};
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::regressor::Regressor;
 use controller_core::model::trig::JointTrig;
 use controller_core::{
-    AnySubTask, Controller, ControllerConfig, DesiredSample, ParameterVector, StepError, StepOutput,
+    Adaptive, Controller, ControllerConfig, DesiredSample, ParameterVector, StepError, StepOutput,
 };
 use core::ffi::c_void;
 use core::hint::black_box;
-use cortex_m_bench::{adaptive_estimate, report_key, subtask, StepKind, STATES};
+use cortex_m_bench::{
+    adaptive_estimate, paper_subtask, report_key, Controllers, PaperSubTask, StepKind, STATES,
+};
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
 use harness::{Bench, Counter};
 use nalgebra::{Matrix3, Vector3};
 
-type Ctrl = Controller<f32, AnySubTask<f32>>;
-
 /// Everything a measured function reads and writes; the functions get a pointer to it so
 /// that neither their inputs nor their outputs are visible to the optimiser.
 struct Ctx {
     config: ControllerConfig<f32>,
-    subtask: AnySubTask<f32>,
+    law: LawParameters<f32>,
+    thresholds: SingularityThresholds<f32>,
+    null_space: PaperSubTask<f32>,
     theta: Vector3<f32>,
     theta_dot: Vector3<f32>,
     desired: DesiredSample<f32>,
@@ -47,8 +49,8 @@ struct Ctx {
     model_torque: Vector3<f32>,
     regressor_t_r: ParameterVector<f32>,
     evaluation_out: Option<Evaluation<f32>>,
-    pristine: [Ctrl; 4],
-    controllers: [Ctrl; 4],
+    pristine: Controllers<f32>,
+    controllers: Controllers<f32>,
     step_out: [Result<StepOutput<f32>, StepError>; 4],
     servo: Option<servo::Servo>,
     servo_out: Option<servo::TickResult>,
@@ -115,7 +117,7 @@ bench_fn!(
 bench_fn!(
     /// J⁺ (with what d(J⁺)/dt needs) and P J_sᵀ applied as a vector product.
     bench_pseudo_inverse, |c| {
-        let p = PseudoInverse::new(black_box(&c.kin), &c.config.singularity);
+        let p = PseudoInverse::new(black_box(&c.kin), &c.thresholds);
         c.projected = black_box(p.project(&c.kin, black_box(&c.subtask_jacobian)));
         c.pinv = black_box(p);
     }
@@ -124,7 +126,7 @@ bench_fn!(
 bench_fn!(
     /// J⁺ and the projector P = I − J⁺J formed as a 3×3 matrix.
     bench_pseudo_inverse_projector_matrix, |c| {
-        let p = PseudoInverse::new(black_box(&c.kin), &c.config.singularity);
+        let p = PseudoInverse::new(black_box(&c.kin), &c.thresholds);
         c.projector = black_box(p.projector(&c.kin));
         c.pinv = black_box(p);
     }
@@ -137,8 +139,8 @@ bench_fn!(
             &c.config.geometry,
             black_box(&c.trig),
             black_box(&c.theta_dot),
-            black_box(&c.eval.reference_velocity),
-            black_box(&c.eval.reference_acceleration),
+            black_box(&c.eval.reference.velocity),
+            black_box(&c.eval.reference.acceleration),
             c.config.coriolis,
         );
         c.model_torque = black_box(y.times(black_box(&c.phi)));
@@ -147,12 +149,15 @@ bench_fn!(
 );
 
 bench_fn!(
-    /// The pure law (adaptive configuration with sub-task), without input checks or update.
+    /// The pure law (adaptive configuration with sub-task) with its trigonometry, without
+    /// input checks or update.
     bench_control_law, |c| {
+        let trig = JointTrig::new(black_box(&c.theta));
         c.evaluation_out = black_box(Some(evaluate(
-            &c.config,
-            &c.subtask,
+            &c.law,
+            &c.null_space,
             black_box(&c.phi),
+            &trig,
             black_box(&c.theta),
             black_box(&c.theta_dot),
             black_box(&c.desired),
@@ -161,25 +166,25 @@ bench_fn!(
 );
 
 macro_rules! bench_step {
-    ($name:ident, $index:expr) => {
+    ($name:ident, $field:ident, $index:expr) => {
         bench_fn!(
             /// One `Controller::step` (validation, law, clip, φ̂ update). The inputs are read
             /// from and the result written into the context, which the optimiser cannot see
             /// through (the function is called through a pointer from outside), so no
             /// `black_box` copies are needed: the step writes its result in place.
             $name, |c| {
-                if let (Some(ctrl), Some(out)) = (c.controllers.get_mut($index), c.step_out.get_mut($index)) {
-                    *out = ctrl.step(&c.theta, &c.theta_dot, &c.desired);
+                if let Some(out) = c.step_out.get_mut($index) {
+                    *out = c.controllers.$field.step(&c.theta, &c.theta_dot, &c.desired);
                 }
             }
         );
     };
 }
 
-bench_step!(bench_emk_step, 0);
-bench_step!(bench_emk_step_no_subtask, 1);
-bench_step!(bench_adaptive_step, 2);
-bench_step!(bench_adaptive_step_no_subtask, 3);
+bench_step!(bench_emk_step, exact, 0);
+bench_step!(bench_emk_step_no_subtask, exact_no_subtask, 1);
+bench_step!(bench_adaptive_step, adaptive, 2);
+bench_step!(bench_adaptive_step_no_subtask, adaptive_no_subtask, 3);
 
 bench_fn!(
     /// One whole servo-loop iteration of firmware-example (`ServoLoop::tick_timed`).
@@ -217,30 +222,37 @@ fn prepare(c: &mut Ctx, i: usize) {
     c.desired = s.desired();
     c.trig = JointTrig::new(&c.theta);
     c.kin = Kinematics::new(&c.config.geometry, &c.trig, &c.theta_dot);
-    c.pinv = PseudoInverse::new(&c.kin, &c.config.singularity);
-    c.eval = evaluate(&c.config, &c.subtask, &c.phi, &c.theta, &c.theta_dot, &c.desired);
+    c.pinv = PseudoInverse::new(&c.kin, &c.thresholds);
+    c.eval = evaluate(
+        &c.law,
+        &c.null_space,
+        &c.phi,
+        &c.trig,
+        &c.theta,
+        &c.theta_dot,
+        &c.desired,
+    );
     c.controllers = c.pristine.clone();
 }
 
 fn new_ctx() -> Option<Ctx> {
-    let config = StepKind::Adaptive.config::<f32>();
-    let sub = subtask::<f32>();
+    let config = ControllerConfig::<f32>::paper(1e-4);
+    let law = LawParameters::new(&config);
+    let thresholds = law.singularity;
+    let null_space = paper_subtask::<f32>();
     let phi = adaptive_estimate::<f32>();
     let s = STATES.first()?;
     let (theta, theta_dot, desired) = (s.theta(), s.theta_dot(), s.desired());
     let trig = JointTrig::new(&theta);
     let kin = Kinematics::new(&config.geometry, &trig, &theta_dot);
-    let pinv = PseudoInverse::new(&kin, &config.singularity);
-    let eval = evaluate(&config, &sub, &phi, &theta, &theta_dot, &desired);
-    let pristine = [
-        StepKind::Exact.controller().ok()?,
-        StepKind::ExactNoSubtask.controller().ok()?,
-        StepKind::Adaptive.controller().ok()?,
-        StepKind::AdaptiveNoSubtask.controller().ok()?,
-    ];
+    let pinv = PseudoInverse::new(&kin, &thresholds);
+    let eval = evaluate(&law, &null_space, &phi, &trig, &theta, &theta_dot, &desired);
+    let pristine = Controllers::new().ok()?;
     Some(Ctx {
         config,
-        subtask: sub,
+        law,
+        thresholds,
+        null_space,
         theta,
         theta_dot,
         desired,
@@ -344,15 +356,11 @@ fn run() -> Result<(), &'static str> {
         }
         // The f32 torques of the last run against the f64 controller at the same state.
         prepare(&mut c, i);
-        for (k, kind) in StepKind::ALL.into_iter().enumerate() {
+        for kind in StepKind::ALL {
             let s = STATES.get(i).ok_or("state")?;
-            let tau32 = match c
-                .controllers
-                .get_mut(k)
-                .map(|ctrl| ctrl.step(&s.theta(), &s.theta_dot(), &s.desired()))
-            {
-                Some(Ok(o)) => o.torque,
-                _ => return Err("f32 step refused a benchmark state"),
+            let tau32 = match c.controllers.step(kind, s) {
+                Ok(o) => o.torque,
+                Err(_) => return Err("f32 step refused a benchmark state"),
             };
             let tau64 = kind
                 .controller::<f64>()
@@ -378,7 +386,10 @@ fn run() -> Result<(), &'static str> {
             return Err("a measured step was refused");
         }
     }
-    hprintln!("ram controller {}", core::mem::size_of::<Ctrl>());
+    hprintln!(
+        "ram controller {}",
+        core::mem::size_of::<Controller<f32, Adaptive<f32>, PaperSubTask<f32>>>()
+    );
     hprintln!("end");
     Ok(())
 }

@@ -6,8 +6,9 @@
 #![warn(missing_docs)]
 
 use controller_core::{
-    AnySubTask, Circle, ConfigError, Controller, ControllerConfig, DesiredSample, DynamicParameters, Joint,
-    JointTarget, ModelKnowledge, NullSpaceLaw, ParameterVector, Real, Trajectory,
+    joint, AdaptationConfig, Adaptive, AnyController, Asymptotic, Circle, ConfigError, Controller,
+    ControllerConfig, ControllerSpec, DesiredSample, DynamicParameters, ExactModel, JointTarget,
+    ModelKnowledge, NoSubTask, NullSpaceChoice, ParameterVector, Real, Trajectory,
 };
 use nalgebra::Vector3;
 
@@ -118,22 +119,23 @@ impl StepKind {
         }
     }
 
-    /// The configuration: the paper's (Section V) at T_s = 100 µs.
-    pub fn config<T: Real>(self) -> ControllerConfig<T> {
-        let mut c = ControllerConfig::paper_adaptive(T::lit(1e-4));
+    /// The controller as a value: the paper's (Section V) at T_s = 100 µs.
+    pub fn spec<T: Real>(self) -> ControllerSpec<T> {
+        let mut c = ControllerSpec::paper_adaptive(T::lit(1e-4));
         if matches!(self, StepKind::Exact | StepKind::ExactNoSubtask) {
             c.model = ModelKnowledge::Exact(DynamicParameters::paper());
         }
         if matches!(self, StepKind::ExactNoSubtask | StepKind::AdaptiveNoSubtask) {
-            c.null_space = NullSpaceLaw::None;
+            c.null_space = NullSpaceChoice::None;
         }
         c
     }
 
-    /// The controller, with φ̂ = [`adaptive_estimate`] for the adaptive laws (a mid-run
-    /// estimate, so that Yφ̂ is not trivially zero).
-    pub fn controller<T: Real>(self) -> Result<Controller<T, AnySubTask<T>>, ConfigError> {
-        let mut c = Controller::new(self.config(), subtask())?;
+    /// The controller (built at run time, for host tests and benchmarks), with φ̂ =
+    /// [`adaptive_estimate`] for the adaptive laws (a mid-run estimate, so that Yφ̂ is not
+    /// trivially zero).
+    pub fn controller<T: Real>(self) -> Result<AnyController<T>, ConfigError> {
+        let mut c = AnyController::new(self.spec())?;
         if matches!(self, StepKind::Adaptive | StepKind::AdaptiveNoSubtask) {
             c.set_parameters(adaptive_estimate())?;
         }
@@ -141,12 +143,64 @@ impl StepKind {
     }
 }
 
-/// The paper's sub-task (49): y_s = θ₂ − 1.
-pub fn subtask<T: Real>() -> AnySubTask<T> {
-    AnySubTask::JointTarget(JointTarget {
-        joint: Joint::Second,
+/// The paper's sub-task (49) y_s = θ₂ − 1 under law (23), its joint fixed at compile time (as
+/// firmware names it).
+pub type PaperSubTask<T> = Asymptotic<JointTarget<T, joint::Second>>;
+
+/// [`PaperSubTask`].
+pub fn paper_subtask<T: Real>() -> PaperSubTask<T> {
+    Asymptotic(JointTarget {
+        joint: joint::Second,
         target: T::one(),
     })
+}
+
+/// The four measured controllers as firmware builds them, typed (φ̂ as in
+/// [`StepKind::controller`]).
+#[derive(Clone, Debug)]
+pub struct Controllers<T: Real> {
+    /// [`StepKind::Exact`].
+    pub exact: Controller<T, ExactModel<T>, PaperSubTask<T>>,
+    /// [`StepKind::ExactNoSubtask`].
+    pub exact_no_subtask: Controller<T, ExactModel<T>, NoSubTask>,
+    /// [`StepKind::Adaptive`].
+    pub adaptive: Controller<T, Adaptive<T>, PaperSubTask<T>>,
+    /// [`StepKind::AdaptiveNoSubtask`].
+    pub adaptive_no_subtask: Controller<T, Adaptive<T>, NoSubTask>,
+}
+
+impl<T: Real> Controllers<T> {
+    /// All four.
+    pub fn new() -> Result<Self, ConfigError> {
+        let config = ControllerConfig::paper(T::lit(1e-4));
+        let exact = || ExactModel::new(&DynamicParameters::paper());
+        let adaptive = || {
+            let mut a = Adaptive::new(AdaptationConfig::paper());
+            controller_core::ParameterLaw::set_parameters(&mut a, adaptive_estimate())?;
+            Ok::<_, ConfigError>(a)
+        };
+        Ok(Self {
+            exact: Controller::new(config, exact(), paper_subtask())?,
+            exact_no_subtask: Controller::new(config, exact(), NoSubTask)?,
+            adaptive: Controller::new(config, adaptive()?, paper_subtask())?,
+            adaptive_no_subtask: Controller::new(config, adaptive()?, NoSubTask)?,
+        })
+    }
+
+    /// One step of the controller of `kind`.
+    pub fn step(
+        &mut self,
+        kind: StepKind,
+        state: &BenchState,
+    ) -> Result<controller_core::StepOutput<T>, controller_core::StepError> {
+        let (q, qd, d) = (state.theta(), state.theta_dot(), state.desired());
+        match kind {
+            StepKind::Exact => self.exact.step(&q, &qd, &d),
+            StepKind::ExactNoSubtask => self.exact_no_subtask.step(&q, &qd, &d),
+            StepKind::Adaptive => self.adaptive.step(&q, &qd, &d),
+            StepKind::AdaptiveNoSubtask => self.adaptive_no_subtask.step(&q, &qd, &d),
+        }
+    }
 }
 
 /// φ̂ used by the adaptive benchmarks: 0.8 × the paper's φ.
@@ -175,7 +229,7 @@ pub fn relative_error(tau: [f64; 3], reference: [f64; 3]) -> f64 {
 mod tests {
     use super::*;
 
-    /// The accuracy goal of issue 5: τ of the f32 step within 1e-4 (relative) of the f64
+    /// The accuracy goal: τ of the f32 step within 1e-4 (relative) of the f64
     /// step at the states of the issue (the firmware measures the same on the target).
     #[test]
     fn f32_step_matches_f64_reference() {
@@ -218,6 +272,19 @@ mod tests {
         assert_eq!(report_key("servo_loop_iteration", DAMPED_STATE).1, "_damped");
         assert_eq!(report_key("emk_step", 0).1, "");
         assert_eq!(report_key("pseudo_inverse", DAMPED_STATE).1, "");
+    }
+
+    #[test]
+    fn the_typed_controllers_are_the_run_time_ones() {
+        let mut typed = Controllers::<f64>::new().unwrap();
+        for kind in StepKind::ALL {
+            let mut any = kind.controller::<f64>().unwrap();
+            for s in &STATES {
+                let a = any.step(&s.theta(), &s.theta_dot(), &s.desired()).unwrap();
+                let b = typed.step(kind, s).unwrap();
+                assert_eq!(a, b, "{}", kind.key());
+            }
+        }
     }
 
     #[test]

@@ -11,7 +11,7 @@
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
 use controller_core::stability::ActuationDelay;
-use controller_core::{AnySubTask, ArmGeometry, Circle, Joint, JointTarget, Trajectory};
+use controller_core::{ArmGeometry, Circle, Trajectory};
 use core::cell::{Cell, RefCell};
 use cortex_m::interrupt::{free, Mutex};
 use cortex_m::peripheral::syst::SystClkSource;
@@ -41,7 +41,7 @@ const DEADLINE_COUNTS: u32 = DEADLINE_INSTRUCTIONS * (1 << ICOUNT_SHIFT) / 40;
 /// A bad encoder frame is injected every this many ticks.
 const INJECT_EVERY: u32 = 1000;
 
-type Servo = ServoLoop<SimEncoders, SimMotors, AnySubTask<f32>, Circle<f32>>;
+type Servo = board::Servo<SimEncoders, SimMotors, Circle<f32>>;
 
 struct App {
     servo: Servo,
@@ -110,14 +110,11 @@ fn main() -> ! {
         shaft_offsets: [0.7, -2.1, 3.0],
         substeps: 1,
     };
-    let subtask = AnySubTask::JointTarget(JointTarget {
-        joint: Joint::Second,
-        target: 1.0,
-    });
     let config = board::servo_config(RATE_HZ as f32, DEADLINE_COUNTS, ActuationDelay::None);
     let mut servo = match ServoLoop::new(
         config,
-        subtask,
+        board::adaptation(),
+        board::null_space(),
         Circle::paper(),
         sim_encoders(board::encoder()),
         sim_motors(board::motor(), board::PWM_MAX),

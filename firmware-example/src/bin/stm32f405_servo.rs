@@ -26,7 +26,7 @@
 #![no_main]
 
 use controller_core::stability::ActuationDelay;
-use controller_core::{AnySubTask, Circle, Joint, JointTarget};
+use controller_core::Circle;
 use core::cell::RefCell;
 use cortex_m::interrupt::{free, Mutex};
 use cortex_m::peripheral::DWT;
@@ -72,7 +72,7 @@ type Motors = (
     Drive<1, 'B', 1, 'C', 7>,
     Drive<2, 'B', 2, 'C', 8>,
 );
-type Servo = ServoLoop<Encoders, Motors, AnySubTask<f32>, Circle<f32>>;
+type Servo = board::Servo<Encoders, Motors, Circle<f32>>;
 
 static SERVO: Mutex<RefCell<Option<Servo>>> = Mutex::new(RefCell::new(None));
 static PWM: Mutex<RefCell<Option<PwmHzManager<TIM1>>>> = Mutex::new(RefCell::new(None));
@@ -145,12 +145,15 @@ fn main() -> ! {
         ),
     );
 
-    let subtask = AnySubTask::JointTarget(JointTarget {
-        joint: Joint::Second,
-        target: 1.0,
-    });
     let config = board::servo_config(RATE_HZ as f32, DEADLINE_CYCLES, ActuationDelay::None);
-    let mut servo = match ServoLoop::new(config, subtask, Circle::paper(), encoders, motors) {
+    let mut servo = match ServoLoop::new(
+        config,
+        board::adaptation(),
+        board::null_space(),
+        Circle::paper(),
+        encoders,
+        motors,
+    ) {
         Ok(s) => s,
         Err(e) => {
             defmt::error!("configuration refused: {}", e);

@@ -6,10 +6,10 @@
 //! three motor outputs (current limit, back-EMF, duty) and the deadline bookkeeping.
 
 use controller_core::stability::ActuationDelay;
-use controller_core::{AnySubTask, Circle};
+use controller_core::Circle;
 use core::convert::Infallible;
 use core::f32::consts::TAU;
-use cortex_m_bench::{subtask, BenchState};
+use cortex_m_bench::BenchState;
 use embedded_hal::pwm::{ErrorType as PwmErrorType, SetDutyCycle};
 use embedded_hal::spi::{ErrorType as SpiErrorType, Operation, SpiDevice};
 use firmware_example::as5047::answer_frame;
@@ -74,7 +74,7 @@ impl SetDutyCycle for StorePwm {
 type Enc = As5047<FrameSpi>;
 type Drive = Motor<StorePwm, SimPin, SimPin>;
 /// The measured servo loop.
-pub type Servo = ServoLoop<(Enc, Enc, Enc), (Drive, Drive, Drive), AnySubTask<f32>, Circle<f32>>;
+pub type Servo = board::Servo<(Enc, Enc, Enc), (Drive, Drive, Drive), Circle<f32>>;
 /// What one tick returns.
 pub type TickResult = Result<TickReport, Inactive>;
 
@@ -119,7 +119,8 @@ pub fn prepared(state: &BenchState) -> Result<Servo, &'static str> {
     };
     let mut s: Servo = ServoLoop::new(
         config,
-        subtask(),
+        board::adaptation(),
+        board::null_space(),
         Circle::paper(),
         (enc(), enc(), enc()),
         (drive(), drive(), drive()),

@@ -1,0 +1,338 @@
+//! The one place where the structural choices are values: a controller described at run time
+//! (a scenario file, a user's command line) and built into the matching typed controller.
+
+use super::adaptation::{AdaptationConfig, Adaptive, ExactModel};
+use super::config::ControllerConfig;
+use super::controller::{Controller, StepDiagnostics, StepOutput};
+use super::law::Evaluation;
+use super::null_space::{Asymptotic, NoSubTask, Remark4};
+use crate::error::{ConfigError, StepError};
+use crate::joint::{self, Joint};
+use crate::model::params::{DynamicParameters, ParameterVector};
+use crate::model::trig::JointTrig;
+use crate::scalar::Real;
+use crate::subtask::{AnySubTask, JointTarget};
+use crate::trajectory::{DesiredSample, Trajectory};
+use nalgebra::Vector3;
+
+/// Where Yφ's parameters come from, as a value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum ModelKnowledge<T: Real> {
+    /// Exact-model controller (17): φ known.
+    Exact(DynamicParameters<T>),
+    /// Adaptive controller (34) with update (35).
+    Adaptive(AdaptationConfig<T>),
+}
+
+/// Which null-space law, with its sub-task, as a value.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum NullSpaceChoice<T> {
+    /// h = 0, no sub-task ([`NoSubTask`]).
+    None,
+    /// The paper's law (23) ([`Asymptotic`]).
+    Asymptotic {
+        /// y_s.
+        subtask: AnySubTask<T>,
+    },
+    /// Remark 4's law for comparison ([`Remark4`]).
+    Remark4 {
+        /// y_s.
+        subtask: AnySubTask<T>,
+    },
+}
+
+impl<T> NullSpaceChoice<T> {
+    /// The sub-task, if the law has one.
+    pub fn subtask(&self) -> Option<&AnySubTask<T>> {
+        match self {
+            NullSpaceChoice::None => None,
+            NullSpaceChoice::Asymptotic { subtask } | NullSpaceChoice::Remark4 { subtask } => Some(subtask),
+        }
+    }
+}
+
+/// A whole controller as a value: its numbers and its structural choices.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct ControllerSpec<T: Real> {
+    /// Gains, geometry, limits.
+    pub config: ControllerConfig<T>,
+    /// Exact or adaptive.
+    pub model: ModelKnowledge<T>,
+    /// Which h, with which sub-task.
+    pub null_space: NullSpaceChoice<T>,
+}
+
+impl<T: Real> ControllerSpec<T> {
+    /// The paper's adaptive controller with its sub-task y_s = θ₂ − 1 (Section V, set 2) at
+    /// the given sample period.
+    pub fn paper_adaptive(sample_period: T) -> Self {
+        Self {
+            config: ControllerConfig::paper(sample_period),
+            model: ModelKnowledge::Adaptive(AdaptationConfig::paper()),
+            null_space: NullSpaceChoice::Asymptotic {
+                subtask: AnySubTask::JointTarget(JointTarget {
+                    joint: Joint::Second,
+                    target: T::one(),
+                }),
+            },
+        }
+    }
+}
+
+/// The typed controller for a [`ControllerSpec`] chosen at run time. A joint target under law
+/// (23) gets the same compiled step as firmware that names its joint as a type.
+#[derive(Clone, Debug)]
+#[allow(missing_docs, clippy::large_enum_variant)]
+pub enum AnyController<T: Real> {
+    ExactNone(Controller<T, ExactModel<T>, NoSubTask>),
+    ExactFirst(Controller<T, ExactModel<T>, Asymptotic<JointTarget<T, joint::First>>>),
+    ExactSecond(Controller<T, ExactModel<T>, Asymptotic<JointTarget<T, joint::Second>>>),
+    ExactThird(Controller<T, ExactModel<T>, Asymptotic<JointTarget<T, joint::Third>>>),
+    ExactAsymptotic(Controller<T, ExactModel<T>, Asymptotic<AnySubTask<T>>>),
+    ExactRemark4(Controller<T, ExactModel<T>, Remark4<AnySubTask<T>>>),
+    AdaptiveNone(Controller<T, Adaptive<T>, NoSubTask>),
+    AdaptiveFirst(Controller<T, Adaptive<T>, Asymptotic<JointTarget<T, joint::First>>>),
+    AdaptiveSecond(Controller<T, Adaptive<T>, Asymptotic<JointTarget<T, joint::Second>>>),
+    AdaptiveThird(Controller<T, Adaptive<T>, Asymptotic<JointTarget<T, joint::Third>>>),
+    AdaptiveAsymptotic(Controller<T, Adaptive<T>, Asymptotic<AnySubTask<T>>>),
+    AdaptiveRemark4(Controller<T, Adaptive<T>, Remark4<AnySubTask<T>>>),
+}
+
+/// Calls the same method on whichever typed controller is inside.
+macro_rules! each {
+    ($self:expr, $c:ident => $body:expr) => {
+        match $self {
+            AnyController::ExactNone($c) => $body,
+            AnyController::ExactFirst($c) => $body,
+            AnyController::ExactSecond($c) => $body,
+            AnyController::ExactThird($c) => $body,
+            AnyController::ExactAsymptotic($c) => $body,
+            AnyController::ExactRemark4($c) => $body,
+            AnyController::AdaptiveNone($c) => $body,
+            AnyController::AdaptiveFirst($c) => $body,
+            AnyController::AdaptiveSecond($c) => $body,
+            AnyController::AdaptiveThird($c) => $body,
+            AnyController::AdaptiveAsymptotic($c) => $body,
+            AnyController::AdaptiveRemark4($c) => $body,
+        }
+    };
+}
+
+/// Builds one variant for a parameter law, given its constructor names for each null space.
+macro_rules! build {
+    ($config:expr, $law:expr, $null_space:expr,
+     $none:ident, $first:ident, $second:ident, $third:ident, $asymptotic:ident, $remark4:ident) => {{
+        let (config, law) = ($config, $law);
+        Ok(match $null_space {
+            NullSpaceChoice::None => AnyController::$none(Controller::new(config, law, NoSubTask)?),
+            NullSpaceChoice::Asymptotic {
+                subtask: AnySubTask::JointTarget(JointTarget { joint, target: t }),
+            } => match joint {
+                Joint::First => AnyController::$first(Controller::new(
+                    config,
+                    law,
+                    Asymptotic(JointTarget {
+                        joint: joint::First,
+                        target: t,
+                    }),
+                )?),
+                Joint::Second => AnyController::$second(Controller::new(
+                    config,
+                    law,
+                    Asymptotic(JointTarget {
+                        joint: joint::Second,
+                        target: t,
+                    }),
+                )?),
+                Joint::Third => AnyController::$third(Controller::new(
+                    config,
+                    law,
+                    Asymptotic(JointTarget {
+                        joint: joint::Third,
+                        target: t,
+                    }),
+                )?),
+            },
+            NullSpaceChoice::Asymptotic { subtask } => {
+                AnyController::$asymptotic(Controller::new(config, law, Asymptotic(subtask))?)
+            }
+            NullSpaceChoice::Remark4 { subtask } => {
+                AnyController::$remark4(Controller::new(config, law, Remark4(subtask))?)
+            }
+        })
+    }};
+}
+
+impl<T: Real> AnyController<T> {
+    /// Validates the spec and builds the matching typed controller; the error names the field.
+    pub fn new(spec: ControllerSpec<T>) -> Result<Self, ConfigError> {
+        match spec.model {
+            ModelKnowledge::Exact(p) => build!(
+                spec.config,
+                ExactModel::new(&p),
+                spec.null_space,
+                ExactNone,
+                ExactFirst,
+                ExactSecond,
+                ExactThird,
+                ExactAsymptotic,
+                ExactRemark4
+            ),
+            ModelKnowledge::Adaptive(a) => build!(
+                spec.config,
+                Adaptive::new(a),
+                spec.null_space,
+                AdaptiveNone,
+                AdaptiveFirst,
+                AdaptiveSecond,
+                AdaptiveThird,
+                AdaptiveAsymptotic,
+                AdaptiveRemark4
+            ),
+        }
+    }
+
+    /// `true` for the adaptive law.
+    pub fn is_adaptive(&self) -> bool {
+        matches!(
+            self,
+            AnyController::AdaptiveNone(_)
+                | AnyController::AdaptiveFirst(_)
+                | AnyController::AdaptiveSecond(_)
+                | AnyController::AdaptiveThird(_)
+                | AnyController::AdaptiveAsymptotic(_)
+                | AnyController::AdaptiveRemark4(_)
+        )
+    }
+
+    /// See [`Controller::config`].
+    pub fn config(&self) -> &ControllerConfig<T> {
+        each!(self, c => c.config())
+    }
+
+    /// See [`Controller::parameters`].
+    pub fn parameters(&self) -> &ParameterVector<T> {
+        each!(self, c => c.parameters())
+    }
+
+    /// See [`Controller::set_parameters`].
+    pub fn set_parameters(&mut self, phi: ParameterVector<T>) -> Result<(), ConfigError> {
+        each!(self, c => c.set_parameters(phi))
+    }
+
+    /// See [`Controller::set_torque_limit`].
+    pub fn set_torque_limit(&mut self, limit: [T; 3]) -> Result<(), ConfigError> {
+        each!(self, c => c.set_torque_limit(limit))
+    }
+
+    /// See [`Controller::validate_inputs`].
+    pub fn validate_inputs(
+        &self,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<(), StepError> {
+        each!(self, c => c.validate_inputs(theta, theta_dot, desired))
+    }
+
+    /// See [`Controller::evaluate_with`].
+    pub fn evaluate_with(
+        &self,
+        phi: &ParameterVector<T>,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<Evaluation<T>, StepError> {
+        each!(self, c => c.evaluate_with(phi, theta, theta_dot, desired))
+    }
+
+    /// See [`Controller::parameter_rate`].
+    pub fn parameter_rate(&self, ev: &Evaluation<T>) -> ParameterVector<T> {
+        each!(self, c => c.parameter_rate(ev))
+    }
+
+    /// See [`Controller::saturate`].
+    pub fn saturate(&self, torque: &Vector3<T>) -> (Vector3<T>, bool) {
+        each!(self, c => c.saturate(torque))
+    }
+
+    /// See [`Controller::step`].
+    pub fn step(
+        &mut self,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<StepOutput<T>, StepError> {
+        each!(self, c => c.step(theta, theta_dot, desired))
+    }
+
+    /// See [`Controller::step_diagnosed`].
+    pub fn step_diagnosed(
+        &mut self,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<(StepOutput<T>, StepDiagnostics<T>), StepError> {
+        each!(self, c => c.step_diagnosed(theta, theta_dot, desired))
+    }
+
+    /// See [`Controller::step_with_trig`].
+    pub fn step_with_trig(
+        &mut self,
+        trig: &JointTrig<T>,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<StepOutput<T>, StepError> {
+        each!(self, c => c.step_with_trig(trig, theta, theta_dot, desired))
+    }
+
+    /// See [`Controller::step_at`].
+    pub fn step_at<R: Trajectory<T>>(
+        &mut self,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        t: T,
+        trajectory: &R,
+    ) -> Result<StepOutput<T>, StepError> {
+        each!(self, c => c.step_at(theta, theta_dot, t, trajectory))
+    }
+}
+
+impl<T: Real> super::controller::TaskController<T> for AnyController<T> {
+    fn config(&self) -> &ControllerConfig<T> {
+        AnyController::config(self)
+    }
+    fn parameters(&self) -> &ParameterVector<T> {
+        AnyController::parameters(self)
+    }
+    fn set_parameters(&mut self, phi: ParameterVector<T>) -> Result<(), ConfigError> {
+        AnyController::set_parameters(self, phi)
+    }
+    fn set_torque_limit(&mut self, limit: [T; 3]) -> Result<(), ConfigError> {
+        AnyController::set_torque_limit(self, limit)
+    }
+    fn step(
+        &mut self,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<StepOutput<T>, StepError> {
+        AnyController::step(self, theta, theta_dot, desired)
+    }
+    fn step_with_trig(
+        &mut self,
+        trig: &JointTrig<T>,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        desired: &DesiredSample<T>,
+    ) -> Result<StepOutput<T>, StepError> {
+        AnyController::step_with_trig(self, trig, theta, theta_dot, desired)
+    }
+}
