@@ -85,6 +85,9 @@ pub enum StepError {
     OutOfRange(Input),
     /// The law produced a non-finite value (only for inputs at the edge of the ranges).
     Numerical,
+    /// The demanded torque exceeds a limit by more than the scalar type resolves (see
+    /// `Controller::saturate`): the arm is far outside its operating range.
+    Overload,
 }
 
 impl fmt::Display for StepError {
@@ -93,6 +96,11 @@ impl fmt::Display for StepError {
             StepError::NonFinite(i) => write!(f, "{i} is not finite (NaN or infinite)"),
             StepError::OutOfRange(i) => write!(f, "{i} is outside the range set in `limits`"),
             StepError::Numerical => write!(f, "the control law produced a non-finite value"),
+            StepError::Overload => write!(
+                f,
+                "the demanded torque exceeds a limit so far that its direction is not resolved \
+                 (the arm is far outside its operating range)"
+            ),
         }
     }
 }

@@ -22,6 +22,11 @@ pub trait Real: RealField + Copy + PartialOrd {
     /// `self` clipped to [−limit, limit], and whether it was clipped; `limit` ≥ 0, `self`
     /// not NaN.
     fn clip(self, limit: Self) -> (Self, bool);
+    /// |self| > limit (limit ≥ 0, self not NaN).
+    fn exceeds(self, limit: Self) -> bool;
+    /// The largest torque overload (demand / limit) whose direction this type still resolves:
+    /// 10⁻⁴/ε (839 for f32, 4.5·10¹¹ for f64; see `Controller::saturate`).
+    fn resolved_overload() -> Self;
 }
 
 impl Real for f64 {
@@ -44,6 +49,14 @@ impl Real for f64 {
     #[inline]
     fn exp_fast(self) -> f64 {
         libm::exp(self)
+    }
+    #[inline(always)]
+    fn exceeds(self, limit: f64) -> bool {
+        self.abs() > limit
+    }
+    #[inline]
+    fn resolved_overload() -> f64 {
+        1e-4 / f64::EPSILON
     }
     #[inline(always)]
     fn clip(self, limit: f64) -> (f64, bool) {
@@ -77,6 +90,15 @@ impl Real for f32 {
     #[inline]
     fn exp_fast(self) -> f32 {
         libm::expf(self)
+    }
+    /// On the bit patterns, like [`Real::clip`].
+    #[inline(always)]
+    fn exceeds(self, limit: f32) -> bool {
+        self.to_bits() & !0x8000_0000 > limit.to_bits()
+    }
+    #[inline]
+    fn resolved_overload() -> f32 {
+        1e-4 / f32::EPSILON
     }
     /// On the bit patterns: for non-negative floats the order of the magnitudes is the
     /// order of the bits, so one integer compare decides, and the clipped value is the

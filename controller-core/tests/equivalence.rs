@@ -289,7 +289,7 @@ fn step_is_the_law_then_the_clip_then_the_euler_update() {
                 let ev = c
                     .evaluate_with(&phi, &theta, &theta_dot, &desired)
                     .expect("evaluates");
-                let (tau, saturated) = c.saturate(&ev.torque);
+                let (tau, saturated) = c.saturate(&ev.torque).expect("resolved");
                 let phi_next =
                     phi + gamma_dt.component_mul(&ev.regressor.transpose_times(&ev.filtered_error));
                 let mut twin = c.clone();

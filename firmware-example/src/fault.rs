@@ -102,6 +102,7 @@ impl Fault {
                         StepError::NonFinite(_) => 1,
                         StepError::OutOfRange(_) => 2,
                         StepError::Numerical => 3,
+                        StepError::Overload => 4,
                         _ => 0xff,
                     }
             }

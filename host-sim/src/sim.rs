@@ -294,7 +294,7 @@ fn run_continuous(
             let ev = controller
                 .evaluate_with(&phi, &theta, &dtheta, &desired)
                 .map_err(SimFailure::Controller)?;
-            let (tau, saturated) = controller.saturate(&ev.torque);
+            let (tau, saturated) = controller.saturate(&ev.torque).map_err(SimFailure::Controller)?;
             let rate = if saturated && freeze {
                 ParameterVector::zeros()
             } else {

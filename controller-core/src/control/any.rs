@@ -258,7 +258,7 @@ impl<T: Real> AnyController<T> {
     }
 
     /// See [`Controller::saturate`].
-    pub fn saturate(&self, torque: &Vector3<T>) -> (Vector3<T>, bool) {
+    pub fn saturate(&self, torque: &Vector3<T>) -> Result<(Vector3<T>, bool), StepError> {
         each!(self, c => c.saturate(torque))
     }
 

@@ -60,6 +60,10 @@ pub struct Controller<T: Real, L, N> {
     null_space: N,
     /// 1/L² for the input limits L (angle, joint speed, x_d, ẋ_d, ẍ_d).
     range_weights: [T; 5],
+    /// 1/Lᵢ for the torque limits.
+    inverse_torque_limit: [T; 3],
+    /// [`Real::resolved_overload`]².
+    resolved_overload_sq: T,
 }
 
 impl<T: Real, L: ParameterLaw<T>, N: NullSpace<T>> Controller<T, L, N> {
@@ -85,6 +89,8 @@ impl<T: Real, L: ParameterLaw<T>, N: NullSpace<T>> Controller<T, L, N> {
             parameters,
             null_space,
             range_weights,
+            inverse_torque_limit: config.torque_limit.map(|l| T::one() / l),
+            resolved_overload_sq: T::resolved_overload() * T::resolved_overload(),
         })
     }
 
@@ -128,6 +134,7 @@ impl<T: Real, L: ParameterLaw<T>, N: NullSpace<T>> Controller<T, L, N> {
     pub fn set_torque_limit(&mut self, limit: [T; 3]) -> Result<(), ConfigError> {
         if limit.iter().all(|l| l.finite() && *l > T::zero()) {
             self.config.torque_limit = limit;
+            self.inverse_torque_limit = limit.map(|l| T::one() / l);
             Ok(())
         } else {
             Err(ConfigError::NotPositive("torque_limit"))
@@ -186,14 +193,43 @@ impl<T: Real, L: ParameterLaw<T>, N: NullSpace<T>> Controller<T, L, N> {
         self.parameters.rate(&ev.regressor, &ev.filtered_error)
     }
 
-    /// τ clipped to the torque limits, and whether it was clipped.
+    /// τ clipped to the torque limits, and whether it was clipped; an error if τ is not
+    /// finite or its overload is beyond what `T` resolves.
+    ///
+    /// Each component is clipped to its limit — unless the demand's overload
+    /// q = √Σ(τᵢ/Lᵢ)² exceeds [`OVERLOAD`], which happens only far from normal operation (joint
+    /// speeds of tens of rad/s near a singularity or a degenerate sub-task, demands of
+    /// 10³–10⁷ N·m). There the rounding of the demand's large, cancelling terms can exceed a
+    /// small component and flip its sign, and a plain clip would push that joint the wrong
+    /// way at full torque. So:
+    /// - q ≤ [`OVERLOAD`]: clip each component (normal saturation);
+    /// - q up to [`Real::resolved_overload`] (10⁻⁴/ε: 839 in f32, 4.5·10¹¹ in f64): scale τ
+    ///   down, its direction kept, to q = [`OVERLOAD`], then clip — continuous with the first
+    ///   rule, and the scaling shrinks the rounding error with the demand;
+    /// - beyond: [`StepError::Overload`]. There the f32 demand's relative error was measured
+    ///   at up to 130 % (`tests/f32_precision.rs`): its direction is not known, so no torque
+    ///   computed from it is safe, and the caller must stop the arm.
     #[inline(always)]
-    pub fn saturate(&self, torque: &Vector3<T>) -> (Vector3<T>, bool) {
+    pub fn saturate(&self, torque: &Vector3<T>) -> Result<(Vector3<T>, bool), StepError> {
+        let w = &self.inverse_torque_limit;
+        let (a, b, c) = (torque.x * w[0], torque.y * w[1], torque.z * w[2]);
+        let overload_sq = a * a + b * b + c * c;
+        // One compare decides: false for NaN and ∞ as well.
+        let resolved = overload_sq <= self.resolved_overload_sq;
+        if !resolved {
+            return Err(if all_finite(<[T; 3]>::from(*torque)) {
+                StepError::Overload
+            } else {
+                StepError::Numerical
+            });
+        }
         let l = &self.config.torque_limit;
-        let (x, clipped_x) = torque.x.clip(l[0]);
-        let (y, clipped_y) = torque.y.clip(l[1]);
-        let (z, clipped_z) = torque.z.clip(l[2]);
-        (Vector3::new(x, y, z), clipped_x | clipped_y | clipped_z)
+        let limit = T::lit(OVERLOAD);
+        if overload_sq > limit * limit {
+            let scale = limit / overload_sq.sqrt();
+            return Ok((clip(&(torque * scale), l).0, true));
+        }
+        Ok(clip(torque, l))
     }
 
     /// One servo tick: validates the inputs, evaluates the law with the current φ̂, clips τ,
@@ -208,8 +244,7 @@ impl<T: Real, L: ParameterLaw<T>, N: NullSpace<T>> Controller<T, L, N> {
     ) -> Result<StepOutput<T>, StepError> {
         self.validate_inputs(theta, theta_dot, desired)?;
         let trig = JointTrig::new(theta);
-        self.step_validated(&trig, theta, theta_dot, desired)
-            .map(|(out, _)| out)
+        self.step_validated(&trig, theta, theta_dot, desired, None)
     }
 
     /// [`Self::step`] that also returns the unclipped τ, r_a, ṙ_a and h.
@@ -222,7 +257,14 @@ impl<T: Real, L: ParameterLaw<T>, N: NullSpace<T>> Controller<T, L, N> {
     ) -> Result<(StepOutput<T>, StepDiagnostics<T>), StepError> {
         self.validate_inputs(theta, theta_dot, desired)?;
         let trig = JointTrig::new(theta);
-        self.step_validated(&trig, theta, theta_dot, desired)
+        let mut diagnostics = StepDiagnostics {
+            demanded_torque: Vector3::zeros(),
+            reference_velocity: Vector3::zeros(),
+            reference_acceleration: Vector3::zeros(),
+            null_space_input: Vector3::zeros(),
+        };
+        let out = self.step_validated(&trig, theta, theta_dot, desired, Some(&mut diagnostics))?;
+        Ok((out, diagnostics))
     }
 
     /// [`Self::step`] with the sines and cosines of θ computed by the caller, who shares them
@@ -236,12 +278,11 @@ impl<T: Real, L: ParameterLaw<T>, N: NullSpace<T>> Controller<T, L, N> {
         desired: &DesiredSample<T>,
     ) -> Result<StepOutput<T>, StepError> {
         self.validate_inputs(theta, theta_dot, desired)?;
-        self.step_validated(trig, theta, theta_dot, desired)
-            .map(|(out, _)| out)
+        self.step_validated(trig, theta, theta_dot, desired, None)
     }
 
-    /// The step after validation; the caller drops the diagnostics it does not want (and the
-    /// optimiser the work of keeping them).
+    /// The step after validation; the diagnostics are written only if asked for (a constant
+    /// `None` lets the optimiser drop the work of keeping them).
     #[inline(always)]
     fn step_validated(
         &mut self,
@@ -249,7 +290,8 @@ impl<T: Real, L: ParameterLaw<T>, N: NullSpace<T>> Controller<T, L, N> {
         theta: &Vector3<T>,
         theta_dot: &Vector3<T>,
         desired: &DesiredSample<T>,
-    ) -> Result<(StepOutput<T>, StepDiagnostics<T>), StepError> {
+        diagnostics: Option<&mut StepDiagnostics<T>>,
+    ) -> Result<StepOutput<T>, StepError> {
         // φ̂ is finite by construction (checked on every update and in `set_parameters`), so
         // only the inputs and the outputs need checking here.
         let ev = evaluate(
@@ -261,10 +303,7 @@ impl<T: Real, L: ParameterLaw<T>, N: NullSpace<T>> Controller<T, L, N> {
             theta_dot,
             desired,
         );
-        if !all_finite(<[T; 3]>::from(ev.torque)) {
-            return Err(StepError::Numerical);
-        }
-        let (torque, saturated) = self.saturate(&ev.torque);
+        let (torque, saturated) = self.saturate(&ev.torque)?;
         let mut flags = ev.flags();
         flags.saturated = saturated;
         if L::ADAPTIVE {
@@ -273,21 +312,22 @@ impl<T: Real, L: ParameterLaw<T>, N: NullSpace<T>> Controller<T, L, N> {
                     .update(&ev.regressor, &ev.filtered_error, saturated)?;
         }
         let reference = &ev.reference;
-        let diagnostics = StepDiagnostics {
-            demanded_torque: ev.torque,
-            reference_velocity: reference.velocity,
-            reference_acceleration: reference.acceleration,
-            null_space_input: reference.null_space_input,
-        };
-        let out = StepOutput {
+        if let Some(d) = diagnostics {
+            *d = StepDiagnostics {
+                demanded_torque: ev.torque,
+                reference_velocity: reference.velocity,
+                reference_acceleration: reference.acceleration,
+                null_space_input: reference.null_space_input,
+            };
+        }
+        Ok(StepOutput {
             torque,
             task_error: ev.task_error,
             filtered_error: ev.filtered_error,
             subtask_value: reference.subtask_value,
             manipulability_sq: reference.manipulability_sq,
             flags,
-        };
-        Ok((out, diagnostics))
+        })
     }
 
     /// [`Self::step`] with x_d, ẋ_d, ẍ_d sampled from `trajectory` at time `t` (s).
@@ -303,6 +343,19 @@ impl<T: Real, L: ParameterLaw<T>, N: NullSpace<T>> Controller<T, L, N> {
         }
         self.step(theta, theta_dot, &trajectory.sample(t))
     }
+}
+
+/// How far over its limit a demand may be before the clip keeps τ's direction (see
+/// [`Controller::saturate`]).
+pub const OVERLOAD: f64 = 8.0;
+
+/// Each component clipped to its limit, and whether any was.
+#[inline(always)]
+fn clip<T: Real>(t: &Vector3<T>, l: &[T; 3]) -> (Vector3<T>, bool) {
+    let (x, clipped_x) = t.x.clip(l[0]);
+    let (y, clipped_y) = t.y.clip(l[1]);
+    let (z, clipped_z) = t.z.clip(l[2]);
+    (Vector3::new(x, y, z), clipped_x | clipped_y | clipped_z)
 }
 
 /// The exact range check, when the one-compare fast path could not decide. Components are
