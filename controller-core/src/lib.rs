@@ -43,4 +43,6 @@ pub use model::params::{
 };
 pub use scalar::Real;
 pub use subtask::{AnySubTask, Joint, JointLimitBand, JointTarget, SubTask, ToolOrientation, UnitSubTask};
-pub use trajectory::{AnyTrajectory, Circle, DesiredSample, QuinticMove, Trajectory};
+pub use trajectory::{
+    AnyTrajectory, Circle, DesiredSample, QuinticMove, Recurrence, Trajectory, TrajectoryClock,
+};
