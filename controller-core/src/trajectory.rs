@@ -258,11 +258,13 @@ impl<T: Real> Circle<T> {
     }
 }
 
-/// e^(−k t³) below 2⁻⁶⁰ means the ramp is over: 1 − e^(−k t³) rounds to 1 in f64.
-const RAMP_DONE: f64 = 60.0 * core::f64::consts::LN_2;
+/// k t³ past which e^(−k t³) underflows to exactly 0 in f64 (below −745.13) and in f32: the
+/// ramp's g = 1, g′ = g″ = 0 exactly, so the circle repeats exactly, not just to rounding.
+const RAMP_DONE: f64 = 746.0;
 
 impl<T: Real> Trajectory<T> for Circle<T> {
-    /// Periodic with 2π/|ω| once the start-up ramp has died out (k t³ ≥ 60 ln 2).
+    /// Periodic with 2π/|ω| once the start-up ramp is over (k t³ ≥ 746: 13.6 s for the
+    /// paper's k = 0.3 s⁻³).
     fn recurrence(&self) -> Recurrence {
         let (k, w) = (self.ramp_rate.to_f64(), self.angular_rate.to_f64());
         if !(k.is_finite() && w.is_finite()) || k < 0.0 {

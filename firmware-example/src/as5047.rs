@@ -45,6 +45,7 @@ pub const fn answer_frame(data: u16, error_flag: bool) -> u16 {
 /// Why a sample was rejected.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum Error<E> {
     /// The SPI transfer failed.
     Communication(E),

@@ -1,11 +1,13 @@
 //! Fault codes the servo loop latches, and why arming or building it was refused.
 
+use crate::motors::OutputKind;
 use controller_core::stability::SampledDataReport;
-use controller_core::{ConfigError, StepError};
+use controller_core::{ConfigError, Joint, StepError};
 
 /// `embedded_hal::spi::ErrorKind`, mirrored so that it can derive `defmt::Format`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum SpiFault {
     /// Data arrived before the previous word was read.
     Overrun,
@@ -35,6 +37,7 @@ impl From<embedded_hal::spi::ErrorKind> for SpiFault {
 /// Why one encoder sample was dropped (the HAL error reduced to its kind).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum SampleError {
     /// The SPI transfer failed.
     Communication(SpiFault),
@@ -51,11 +54,12 @@ pub enum SampleError {
 /// application clears it and arms again.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum Fault {
-    /// `max_consecutive_bad_frames` bad samples in a row on joint `joint` (0-based).
+    /// `max_consecutive_bad_frames` bad samples in a row on `joint`.
     EncoderLost {
-        /// Joint index 0..=2.
-        joint: u8,
+        /// The joint.
+        joint: Joint,
         /// The last sample error.
         last: SampleError,
     },
@@ -68,10 +72,12 @@ pub enum Fault {
     },
     /// The controller refused its inputs or produced a non-finite value.
     Controller(StepError),
-    /// Writing a motor output (PWM, direction or enable) failed on joint `joint`.
+    /// Writing a motor output (PWM, direction or enable) failed on `joint`.
     MotorOutput {
-        /// Joint index 0..=2.
-        joint: u8,
+        /// The joint.
+        joint: Joint,
+        /// Which output.
+        output: OutputKind,
     },
     /// |e| = |x_d − x| (from the encoders) exceeded `max_task_error`: the arm is not
     /// following (blocked, a wrong sign, an unstable loop).
@@ -83,18 +89,19 @@ pub enum Fault {
     /// `StallCheck::speed` for `StallCheck::ticks` ticks: the joint is blocked or its encoder
     /// is stuck (the drive pushes, the angle does not move).
     Stalled {
-        /// Joint index 0..=2.
-        joint: u8,
+        /// The joint.
+        joint: Joint,
     },
 }
 
 impl Fault {
     /// A stable numeric code for logs, a status register or a host protocol:
     /// `0x01jj` encoder lost on joint jj, `0x0200` deadline, `0x03nn` controller, `0x04jj` motor,
-    /// `0x0500` tracking error, `0x06jj` stalled on joint jj.
+    /// `0x0500` tracking error, `0x06jj` stalled on joint jj (jj = [`Joint::index`], 0..=2).
     pub fn code(&self) -> u16 {
+        let j = |joint: &Joint| joint.index() as u16;
         match self {
-            Fault::EncoderLost { joint, .. } => 0x0100 | u16::from(*joint),
+            Fault::EncoderLost { joint, .. } => 0x0100 | j(joint),
             Fault::DeadlineMissed { .. } => 0x0200,
             Fault::Controller(e) => {
                 0x0300
@@ -104,9 +111,9 @@ impl Fault {
                         StepError::Numerical => 3,
                     }
             }
-            Fault::MotorOutput { joint } => 0x0400 | u16::from(*joint),
+            Fault::MotorOutput { joint, .. } => 0x0400 | j(joint),
             Fault::TrackingError { .. } => 0x0500,
-            Fault::Stalled { joint } => 0x0600 | u16::from(*joint),
+            Fault::Stalled { joint } => 0x0600 | j(joint),
         }
     }
 }
@@ -114,7 +121,7 @@ impl Fault {
 impl core::fmt::Display for Fault {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            Fault::EncoderLost { joint, last } => write!(f, "encoder {joint} lost ({last:?})"),
+            Fault::EncoderLost { joint, last } => write!(f, "encoder of {joint} lost ({last:?})"),
             Fault::DeadlineMissed { duration, deadline } => {
                 write!(
                     f,
@@ -122,9 +129,9 @@ impl core::fmt::Display for Fault {
                 )
             }
             Fault::Controller(e) => write!(f, "controller: {e}"),
-            Fault::MotorOutput { joint } => write!(f, "motor output {joint} failed"),
+            Fault::MotorOutput { joint, output } => write!(f, "motor output of {joint} failed ({output:?})"),
             Fault::TrackingError { error_um } => write!(f, "tracking error {error_um} µm over the limit"),
-            Fault::Stalled { joint } => write!(f, "joint {joint} stalled at its torque limit"),
+            Fault::Stalled { joint } => write!(f, "{joint} stalled at its torque limit"),
         }
     }
 }
@@ -134,13 +141,22 @@ impl core::error::Error for Fault {}
 /// Why [`crate::ServoLoop::new`] refused the configuration.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum ConfigureError {
     /// The controller configuration is invalid.
     Controller(ConfigError),
-    /// An encoder mounting is invalid (joint index).
-    Encoder(u8),
-    /// A motor configuration is invalid (joint index).
-    Motor(u8),
+    /// This joint's encoder mounting is invalid (`EncoderConfig::is_valid`).
+    Encoder(Joint),
+    /// This joint's drive configuration is invalid (`MotorConfig::is_valid`: every constant
+    /// finite and positive, e.g. a torque constant of 0 is refused).
+    Motor(Joint),
+    /// The outputs could not be put in the safe state (duty 0, driver disabled).
+    SafeState {
+        /// The first joint that failed.
+        joint: Joint,
+        /// Which output.
+        output: OutputKind,
+    },
     /// The velocity observer cannot run at this bandwidth and rate.
     Velocity(crate::velocity::VelocityError),
     /// `max_consecutive_bad_frames` must be ≥ 1, the deadline ≥ 1 count, `max_task_error` and
@@ -159,6 +175,7 @@ impl core::error::Error for ConfigureError {}
 /// Why [`crate::ServoLoop::arm`] refused to enable the drivers.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum ArmError {
     /// A fault is latched: read it, fix the cause, clear it.
     Faulted(Fault),
@@ -166,15 +183,20 @@ pub enum ArmError {
     Unstable(SampledDataReport<f32>),
     /// No good sample from this encoder within `max_consecutive_bad_frames` tries.
     Encoder {
-        /// Joint index 0..=2.
-        joint: u8,
+        /// The joint.
+        joint: Joint,
         /// The last sample error.
         last: SampleError,
     },
-    /// Homing to the given angle failed (non-finite angle).
-    Homing(u8),
-    /// Enabling a driver failed (joint index); all drivers were disabled again.
-    Motor(u8),
+    /// Homing this joint to the given angle failed (non-finite angle).
+    Homing(Joint),
+    /// Enabling this joint's driver failed; all drivers were disabled again.
+    Motor {
+        /// The joint.
+        joint: Joint,
+        /// Which output.
+        output: OutputKind,
+    },
 }
 
 impl core::fmt::Display for ArmError {

@@ -5,10 +5,12 @@
 //! | [`as5047`] | AS5047P-style 14-bit SPI encoder: parity, error flag, turn counting, gear, zero |
 //! | [`velocity`] | tracking observer for θ̇ (bandwidth a parameter) |
 //! | [`motor`] | torque → current → duty on `SetDutyCycle` + direction/enable pins |
+//! | [`encoders`], [`motors`] | the two traits the loop drives hardware through (embedded-hal error pattern) |
 //! | [`servo`] | the loop: sample, estimate, step, write; faults; deadline; start-up gate |
 //! | [`fault`] | latched fault codes and refusal reasons |
 //! | [`timing`] | last/max step duration (ODrive-style task timer) |
 //! | [`board`] | the example rig's numbers |
+//! | [`pose`] | a joint pose on the path (to start a simulated arm at any clock time) |
 //! | [`sim`] | plant model and fake encoder/PWM/pins for HIL on the host and on QEMU |
 //!
 //! See `PORTING.md` for putting it on a board.
@@ -27,19 +29,21 @@
 
 pub mod as5047;
 pub mod board;
+pub mod encoders;
 pub mod fault;
 pub mod motor;
+pub mod motors;
+pub mod pose;
 pub mod servo;
 pub mod sim;
 pub mod timing;
 pub mod velocity;
 
 pub use as5047::{As5047, EncoderConfig, ReadMode};
+pub use encoders::Encoders;
 pub use fault::{ArmError, ConfigureError, Fault, SampleError, SpiFault};
 pub use motor::{Motor, MotorCommand, MotorConfig};
-pub use servo::{
-    Counters, Encoders, Inactive, Motors, ServoConfig, ServoLoop, StabilityGate, StallCheck, State,
-    TickReport,
-};
+pub use motors::{JointError, Motors, OutputKind};
+pub use servo::{Counters, Inactive, ServoConfig, ServoLoop, StabilityGate, StallCheck, State, TickReport};
 pub use timing::TaskTimer;
 pub use velocity::TrackingObserver;

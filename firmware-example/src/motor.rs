@@ -87,6 +87,7 @@ fn clip(v: f32, limit: f32) -> f32 {
 /// Which output failed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum MotorError<P, D, E> {
     /// Setting the duty failed.
     Pwm(P),

@@ -1,96 +1,30 @@
 //! The board-independent servo loop: sample encoders → estimate velocity → controller step →
 //! motor outputs, with fault latching, a deadline and the start-up stability gate.
 
-use crate::as5047::{As5047, Error as EncoderError};
+use crate::encoders::{Encoders, Error as _};
 use crate::fault::{ArmError, ConfigureError, Fault, SampleError};
-use crate::motor::{Motor, MotorCommand};
+use crate::motor::MotorCommand;
+use crate::motors::{Error as _, Motors};
 use crate::timing::TaskTimer;
 use crate::velocity::TrackingObserver;
 use controller_core::stability::{check_sampled_data, ActuationDelay, JointRange, SampledDataReport};
 use controller_core::{
-    Controller, ControllerConfig, DynamicParameters, Flags, StepOutput, SubTask, Trajectory,
+    Controller, ControllerConfig, DesiredSample, DynamicParameters, Flags, Joint, StepOutput, SubTask,
+    Trajectory, TrajectoryClock,
 };
-use embedded_hal::digital::OutputPin;
-use embedded_hal::pwm::SetDutyCycle;
-use embedded_hal::spi::SpiDevice;
 use nalgebra::{Vector2, Vector3};
 
-/// The three joint encoders. Implemented for a tuple of three [`As5047`] (each may sit on a
-/// different SPI device type, e.g. one chip-select pin type each).
-pub trait Encoders {
-    /// Reads joint `joint` (0..=2), rad.
-    fn read(&mut self, joint: usize) -> Result<f32, SampleError>;
-    /// Sets joint `joint`'s zero offset so that it reads `angle` now.
-    fn home(&mut self, joint: usize, angle: f32) -> bool;
-}
-
-/// The three motor outputs. Implemented for a tuple of three [`Motor`].
-pub trait Motors {
-    /// Writes the duty for each joint's torque (N·m) at its velocity (rad/s); on failure the
-    /// joint index.
-    fn apply(&mut self, torque: &Vector3<f32>, velocity: &Vector3<f32>) -> Result<[MotorCommand; 3], u8>;
-    /// Zero duty and drivers enabled; on failure the first joint that failed.
-    fn enable(&mut self) -> Result<(), u8>;
-    /// Safe state on every joint (all are tried); on failure the first joint that failed.
-    fn disable(&mut self) -> Result<(), u8>;
-}
-
-fn sample_error<E: embedded_hal::spi::Error>(e: EncoderError<E>) -> SampleError {
-    match e {
-        EncoderError::Communication(c) => SampleError::Communication(c.kind().into()),
-        EncoderError::Parity => SampleError::Parity,
-        EncoderError::Sensor(f) => SampleError::Sensor(f),
-    }
-}
-
-impl<A: SpiDevice<u8>, B: SpiDevice<u8>, C: SpiDevice<u8>> Encoders for (As5047<A>, As5047<B>, As5047<C>) {
-    fn read(&mut self, joint: usize) -> Result<f32, SampleError> {
-        match joint {
-            0 => self.0.read_angle().map_err(sample_error),
-            1 => self.1.read_angle().map_err(sample_error),
-            _ => self.2.read_angle().map_err(sample_error),
-        }
-    }
-
-    fn home(&mut self, joint: usize, angle: f32) -> bool {
-        match joint {
-            0 => self.0.home(angle),
-            1 => self.1.home(angle),
-            _ => self.2.home(angle),
-        }
-    }
-}
-
-impl<P1, D1, E1, P2, D2, E2, P3, D3, E3> Motors for (Motor<P1, D1, E1>, Motor<P2, D2, E2>, Motor<P3, D3, E3>)
-where
-    P1: SetDutyCycle,
-    D1: OutputPin,
-    E1: OutputPin,
-    P2: SetDutyCycle,
-    D2: OutputPin,
-    E2: OutputPin,
-    P3: SetDutyCycle,
-    D3: OutputPin,
-    E3: OutputPin,
-{
-    fn apply(&mut self, torque: &Vector3<f32>, velocity: &Vector3<f32>) -> Result<[MotorCommand; 3], u8> {
-        let a = self.0.apply(torque.x, velocity.x).map_err(|_| 0u8)?;
-        let b = self.1.apply(torque.y, velocity.y).map_err(|_| 1u8)?;
-        let c = self.2.apply(torque.z, velocity.z).map_err(|_| 2u8)?;
-        Ok([a, b, c])
-    }
-
-    fn enable(&mut self) -> Result<(), u8> {
-        self.0.enable().map_err(|_| 0u8)?;
-        self.1.enable().map_err(|_| 1u8)?;
-        self.2.enable().map_err(|_| 2u8)
-    }
-
-    fn disable(&mut self) -> Result<(), u8> {
-        let a = self.0.disable().map_err(|_| 0u8);
-        let b = self.1.disable().map_err(|_| 1u8);
-        let c = self.2.disable().map_err(|_| 2u8);
-        a.and(b).and(c)
+/// The servo period the trajectory clock counts in, s. An f32 cannot hold 1/10 000 s (it
+/// holds 1.000000047·10⁻⁴, which would put x_d 0.12 s ahead after 30 days), so when T_s is
+/// the f32 rounding of 1/N s for a whole rate of N Hz — what a timer gives — the clock uses
+/// 1/N exactly; any other T_s as it is.
+pub fn clock_period(sample_period: f32) -> f64 {
+    let period = f64::from(sample_period);
+    let rate = libm::round(1.0 / period);
+    if rate >= 1.0 && (1.0 / rate) as f32 == sample_period {
+        1.0 / rate
+    } else {
+        period
     }
 }
 
@@ -159,8 +93,12 @@ pub enum State {
 /// What one tick measured and commanded.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TickReport {
-    /// Time since arming, s.
+    /// Ticks since the trajectory started (exact; see [`TrajectoryClock`]).
+    pub ticks: u64,
+    /// The time the trajectory was sampled at, s: reduced to its period once it repeats.
     pub time: f32,
+    /// x_d, ẋ_d, ẍ_d of this tick.
+    pub desired: DesiredSample<f32>,
     /// Joint angles used (last good samples), rad.
     pub theta: Vector3<f32>,
     /// Estimated joint velocities, rad/s.
@@ -213,13 +151,15 @@ pub struct ServoLoop<E, M, S, R> {
     bad_frames: [u8; 3],
     stall_ticks: [u32; 3],
     state: State,
-    ticks: u32,
+    clock: TrajectoryClock,
     timer: TaskTimer,
     counters: Counters,
 }
 
 impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M, S, R> {
-    /// Validates the configuration and puts the outputs in the safe state.
+    /// Validates the configuration (controller, observer, limits, every encoder mounting and
+    /// drive) and puts the outputs in the safe state; refuses if any check or the safe state
+    /// fails.
     pub fn new(
         config: ServoConfig,
         subtask: S,
@@ -243,7 +183,16 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
         {
             return Err(ConfigureError::Limits);
         }
-        let _ = motors.disable();
+        encoders.check_config().map_err(ConfigureError::Encoder)?;
+        motors.check_config().map_err(ConfigureError::Motor)?;
+        motors.disable().map_err(|e| ConfigureError::SafeState {
+            joint: e.joint,
+            output: e.error.kind(),
+        })?;
+        let clock = TrajectoryClock::new(
+            clock_period(config.controller.sample_period),
+            trajectory.recurrence(),
+        );
         Ok(Self {
             controller,
             trajectory,
@@ -255,7 +204,7 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
             bad_frames: [0; 3],
             stall_ticks: [0; 3],
             state: State::Disarmed,
-            ticks: 0,
+            clock,
             timer: TaskTimer::default(),
             counters: Counters::default(),
         })
@@ -278,8 +227,7 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
         if !report.stable {
             return Err(ArmError::Unstable(report));
         }
-        for j in 0..3u8 {
-            let joint = usize::from(j);
+        for joint in Joint::ALL {
             let mut last = SampleError::Parity;
             let mut got = None;
             for _ in 0..self.config.max_consecutive_bad_frames {
@@ -288,31 +236,37 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
                         got = Some(a);
                         break;
                     }
-                    Err(e) => last = e,
+                    Err(e) => last = e.kind(),
                 }
             }
             let Some(mut angle) = got else {
-                return Err(ArmError::Encoder { joint: j, last });
+                return Err(ArmError::Encoder { joint, last });
             };
             if let Some(h) = home {
-                let target = h.get(joint).copied().unwrap_or(f32::NAN);
+                let target = joint.of_array(&h);
                 if !self.encoders.home(joint, target) {
-                    return Err(ArmError::Homing(j));
+                    return Err(ArmError::Homing(joint));
                 }
                 angle = target;
             }
-            if let (Some(slot), Some(obs)) = (self.angles.get_mut(joint), self.observers.get_mut(joint)) {
+            if let (Some(slot), Some(obs)) = (
+                self.angles.get_mut(joint.index()),
+                self.observers.get_mut(joint.index()),
+            ) {
                 *slot = angle;
                 obs.reset(angle);
             }
         }
-        if let Err(j) = self.motors.enable() {
+        if let Err(e) = self.motors.enable() {
             let _ = self.motors.disable();
-            return Err(ArmError::Motor(j));
+            return Err(ArmError::Motor {
+                joint: e.joint,
+                output: e.error.kind(),
+            });
         }
         self.bad_frames = [0; 3];
         self.stall_ticks = [0; 3];
-        self.ticks = 0;
+        self.clock.set_ticks(0);
         self.state = State::Armed;
         Ok(report)
     }
@@ -384,9 +338,21 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
         &self.config
     }
 
-    /// Time since arming, s.
-    pub fn time(&self) -> f32 {
-        self.ticks as f32 * self.config.controller.sample_period
+    /// Seconds since the trajectory started (arming starts it), ticks · T_s in f64.
+    pub fn time(&self) -> f64 {
+        self.clock.elapsed()
+    }
+
+    /// The trajectory clock.
+    pub fn clock(&self) -> &TrajectoryClock {
+        &self.clock
+    }
+
+    /// Sets the trajectory clock to `ticks` ticks since the trajectory started (after
+    /// [`Self::arm`], which restarts it at 0): to resume a trajectory, or to check the loop
+    /// at any uptime.
+    pub fn set_clock(&mut self, ticks: u64) {
+        self.clock.set_ticks(ticks);
     }
 
     /// The encoders (for simulation and diagnostics).
@@ -436,22 +402,21 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
 
     /// Counts, per joint, the ticks in a row with |τ| at its limit and |θ̇| below the stall
     /// speed; the first joint whose count reaches the limit.
-    fn stalled(&mut self, torque: &Vector3<f32>, theta_dot: &Vector3<f32>) -> Option<u8> {
+    fn stalled(&mut self, torque: &Vector3<f32>, theta_dot: &Vector3<f32>) -> Option<Joint> {
         let check = self.config.stall?;
         let limits = self.config.controller.torque_limit;
         let mut hit = None;
-        for (j, ((count, limit), (t, w))) in self
-            .stall_ticks
-            .iter_mut()
-            .zip(limits)
-            .zip(torque.iter().zip(theta_dot.iter()))
-            .enumerate()
-        {
+        for (j, ((count, limit), (t, w))) in Joint::ALL.into_iter().zip(
+            self.stall_ticks
+                .iter_mut()
+                .zip(limits)
+                .zip(torque.iter().zip(theta_dot.iter())),
+        ) {
             // τ is clipped to exactly its limit; the factor only absorbs rounding.
             if t.abs() >= 0.999 * limit && w.abs() < check.speed {
                 *count = count.saturating_add(1);
                 if *count >= check.ticks && hit.is_none() {
-                    hit = Some(j as u8);
+                    hit = Some(j);
                 }
             } else {
                 *count = 0;
@@ -468,13 +433,14 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
         let mut dropped = 0u8;
         let mut theta_dot = [0.0f32; 3];
         let max_step = self.config.max_joint_speed * self.config.controller.sample_period;
-        for joint in 0..3usize {
-            let sample = self.encoders.read(joint);
+        for joint in Joint::ALL {
+            let sample = self.encoders.read(joint).map_err(|e| e.kind());
+            let i = joint.index();
             let (Some(angle), Some(obs), Some(bad), Some(rate)) = (
-                self.angles.get_mut(joint),
-                self.observers.get_mut(joint),
-                self.bad_frames.get_mut(joint),
-                theta_dot.get_mut(joint),
+                self.angles.get_mut(i),
+                self.observers.get_mut(i),
+                self.bad_frames.get_mut(i),
+                theta_dot.get_mut(i),
             ) else {
                 continue;
             };
@@ -494,15 +460,12 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
                 }
                 Err(e) => {
                     // Drop the frame: hold the last good angle, let the observer coast.
-                    dropped |= 1 << joint;
+                    dropped |= 1 << i;
                     self.counters.dropped_frames = self.counters.dropped_frames.wrapping_add(1);
                     *bad = bad.saturating_add(1);
                     *rate = obs.predict();
                     if *bad >= self.config.max_consecutive_bad_frames {
-                        self.trip(Fault::EncoderLost {
-                            joint: joint as u8,
-                            last: e,
-                        });
+                        self.trip(Fault::EncoderLost { joint, last: e });
                         return Err(self.inactive());
                     }
                 }
@@ -510,7 +473,7 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
         }
         let theta = Vector3::from(self.angles);
         let theta_dot = Vector3::from(theta_dot);
-        let time = self.time();
+        let time = self.clock.time_f32();
         let desired = self.trajectory.sample(time);
         let out: StepOutput<f32> = match self.controller.step(&theta, &theta_dot, &desired) {
             Ok(o) => o,
@@ -532,15 +495,21 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
         }
         let commands = match self.motors.apply(&out.torque, &theta_dot) {
             Ok(c) => c,
-            Err(joint) => {
-                self.trip(Fault::MotorOutput { joint });
+            Err(e) => {
+                self.trip(Fault::MotorOutput {
+                    joint: e.joint,
+                    output: e.error.kind(),
+                });
                 return Err(self.inactive());
             }
         };
-        self.ticks = self.ticks.wrapping_add(1);
+        let ticks = self.clock.ticks();
+        self.clock.advance();
         self.counters.steps = self.counters.steps.wrapping_add(1);
         Ok(TickReport {
+            ticks,
             time,
+            desired,
             theta,
             theta_dot,
             torque: out.torque,

@@ -10,6 +10,7 @@
 /// Why an observer could not be built.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[non_exhaustive]
 pub enum VelocityError {
     /// The bandwidth or sample period is not finite and positive.
     NotPositive,

@@ -171,7 +171,10 @@ fn a_lost_encoder_stops_the_arm_safely() {
     assert_eq!(r.faults, 1);
     assert!(matches!(
         r.state,
-        State::Faulted(firmware_example::Fault::EncoderLost { joint: 0, .. })
+        State::Faulted(firmware_example::Fault::EncoderLost {
+            joint: Joint::First,
+            ..
+        })
     ));
     assert_eq!(r.dropped, u32::from(servo.config().max_consecutive_bad_frames));
     // Drivers disabled: the plant gets no torque and falls under gravity.

@@ -288,7 +288,7 @@ fn an_encoder_that_jumps_for_good_is_lost_within_five_ticks() {
     assert!(matches!(
         h.servo.fault(),
         Some(Fault::EncoderLost {
-            joint: 0,
+            joint: Joint::First,
             last: firmware_example::SampleError::Implausible
         })
     ));
@@ -327,7 +327,8 @@ fn a_stuck_encoder_on_joint_1_or_3_stalls_the_drive_and_trips_within_the_bound()
             joint + 1,
             error * 1e3
         );
-        assert_eq!(fault, Some(Fault::Stalled { joint: joint as u8 }));
+        let expected = Joint::from_index(joint).expect("a joint");
+        assert_eq!(fault, Some(Fault::Stalled { joint: expected }));
         assert_eq!(fault.map(|f| f.code()), Some(0x0600 | joint as u16));
         let safe = safe.expect("safe state");
         assert!(safe < bound, "joint {}: {safe} s", joint + 1);

@@ -5,9 +5,12 @@
 use controller_core::stability::{ActuationDelay, JointRange};
 use controller_core::{AnySubTask, Circle, DesiredSample, Input, Joint, JointTarget, StepError, Trajectory};
 use firmware_example::board;
-use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig, SimEncoders, SimMotors};
+use firmware_example::sim::{
+    sim_encoders, sim_motors, Plant, Rig, SimEncoder, SimEncoders, SimMotors, SimPin, SimPwm,
+};
 use firmware_example::{
-    ArmError, Fault, Inactive, SampleError, ServoConfig, ServoLoop, SpiFault, StallCheck, State,
+    ArmError, As5047, ConfigureError, Fault, Inactive, JointError, Motor, Motors, OutputKind, SampleError,
+    ServoConfig, ServoLoop, SpiFault, StallCheck, State,
 };
 use nalgebra::{Vector2, Vector3};
 
@@ -106,7 +109,7 @@ fn consecutive_bad_frames_latch_a_fault_and_make_the_outputs_safe() {
         step(&mut servo, &mut rig).unwrap();
     }
     let expected = Fault::EncoderLost {
-        joint: 1,
+        joint: Joint::Second,
         last: SampleError::Communication(SpiFault::Other),
     };
     assert_eq!(
@@ -227,7 +230,7 @@ fn arming_is_refused_without_a_good_encoder_sample() {
     assert_eq!(
         servo.arm(None),
         Err(ArmError::Encoder {
-            joint: 2,
+            joint: Joint::Third,
             last: SampleError::Parity
         })
     );
@@ -264,4 +267,95 @@ fn limits_are_validated_at_construction() {
         r.err(),
         Some(firmware_example::ConfigureError::Velocity(_))
     ));
+}
+
+#[test]
+fn an_invalid_drive_or_encoder_is_refused_and_named_by_its_joint() {
+    let subtask = || {
+        AnySubTask::JointTarget(JointTarget {
+            joint: Joint::Second,
+            target: 1.0,
+        })
+    };
+    let config = || board::servo_config(10_000.0, 1000, ActuationDelay::None);
+    // A torque constant of 0 would turn every torque into an infinite current.
+    let mut dead = board::motor();
+    dead.torque_constant = 0.0;
+    let mut motors = sim_motors(board::motor(), board::PWM_MAX);
+    motors.1 = Motor::new(
+        SimPwm::new(board::PWM_MAX),
+        SimPin::default(),
+        SimPin::default(),
+        dead,
+    );
+    let r = ServoLoop::new(
+        config(),
+        subtask(),
+        Circle::paper(),
+        sim_encoders(board::encoder()),
+        motors,
+    );
+    assert_eq!(r.err(), Some(ConfigureError::Motor(Joint::Second)));
+    let mut encoders = sim_encoders(board::encoder());
+    let mut bad = board::encoder();
+    bad.direction = 0.5;
+    encoders.2 = As5047::new(SimEncoder::new(), bad);
+    let r = ServoLoop::new(
+        config(),
+        subtask(),
+        Circle::paper(),
+        encoders,
+        sim_motors(board::motor(), board::PWM_MAX),
+    );
+    assert_eq!(r.err(), Some(ConfigureError::Encoder(Joint::Third)));
+}
+
+/// Drives whose joint-2 enable pin cannot be written.
+struct BrokenEnable;
+
+impl firmware_example::motors::ErrorType for BrokenEnable {
+    type Error = OutputKind;
+}
+
+impl Motors for BrokenEnable {
+    fn apply(
+        &mut self,
+        _: &Vector3<f32>,
+        _: &Vector3<f32>,
+    ) -> Result<[firmware_example::MotorCommand; 3], JointError<OutputKind>> {
+        Ok(Default::default())
+    }
+    fn enable(&mut self) -> Result<(), JointError<OutputKind>> {
+        Ok(())
+    }
+    fn disable(&mut self) -> Result<(), JointError<OutputKind>> {
+        Err(JointError {
+            joint: Joint::Second,
+            error: OutputKind::Enable,
+        })
+    }
+    fn check_config(&self) -> Result<(), Joint> {
+        Ok(())
+    }
+}
+
+#[test]
+fn a_failure_to_reach_the_safe_state_when_the_loop_is_built_is_reported() {
+    let r = ServoLoop::new(
+        board::servo_config(10_000.0, 1000, ActuationDelay::None),
+        AnySubTask::JointTarget(JointTarget {
+            joint: Joint::Second,
+            target: 1.0,
+        }),
+        Circle::paper(),
+        sim_encoders(board::encoder()),
+        BrokenEnable,
+    );
+    assert_eq!(
+        r.err(),
+        Some(ConfigureError::SafeState {
+            joint: Joint::Second,
+            output: OutputKind::Enable
+        })
+    );
 }

@@ -1,39 +1,27 @@
-//! Soak (issue 6 §4): an hour of simulated time at 10 kHz (36 million steps) of the
-//! paper's adaptive controller with its sub-task, with 14-bit encoder quantization and
-//! velocity noise, parameter projection on. φ̂ must stay in its box, nothing may become
-//! NaN, and the tracking error must stay below a stated bound after the start-up transient.
+//! Soak (issue 6 §4, issue 13 §1): an hour of simulated time at 10 kHz (36 million ticks) of
+//! the firmware's f32 servo loop — encoder driver, velocity observers, the adaptive
+//! controller with its sub-task, motor outputs, fault checks — on the host rig (the arm in
+//! f64, 14-bit encoders behind 30:1 with ±3 counts of noise, so θ̇ is estimated from noisy
+//! quantised angles), parameter projection on. φ̂ must stay in its box, no fault may latch,
+//! and the true arm's tracking error (against x_d in f64 at the exact time) must stay below
+//! a stated bound after the start-up transient. The hour crosses 2²⁴ ticks (28 min), where a
+//! clock that counts time in f32 starts to move x_d in stair-steps.
 //!
-//! `SOAK_SECONDS` shortens the run (CI uses the full hour only if it fits; see xtask).
+//! `SOAK_SECONDS` shortens the run.
 
-use controller_core::model::dynamics::forward_dynamics;
+use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
+use controller_core::stability::ActuationDelay;
 use controller_core::*;
-use nalgebra::{SVector, Vector3};
+use firmware_example::board;
+use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig, SimEncoder};
+use firmware_example::{ServoLoop, State};
+use nalgebra::Vector3;
 
 /// Tracking error bound after the first 10 s, m.
 const TRACKING_BOUND: f64 = 0.005;
 /// Sub-task error bound after the first 10 s, rad.
 const SUBTASK_BOUND: f64 = 0.02;
-
-/// xorshift64* with a Box–Muller normal: deterministic, dependency-free noise.
-struct Noise(u64);
-impl Noise {
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        ((self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 + 0.5) / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        let (u, v) = (self.uniform(), self.uniform());
-        (-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos()
-    }
-}
-
-fn quantize(angle: f64) -> f64 {
-    let lsb = 2.0 * std::f64::consts::PI / 16384.0;
-    (angle / lsb).round() * lsb
-}
 
 #[test]
 fn one_hour_at_10_khz_with_noise_and_projection() {
@@ -41,69 +29,73 @@ fn one_hour_at_10_khz_with_noise_and_projection() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(3600.0);
-    let dt = 1e-4;
-    let geometry = ArmGeometry::<f64>::paper();
-    let truth = DynamicParameters::<f64>::paper();
-    let phi = truth.to_vector();
-    let mut config = ControllerConfig::paper_adaptive(dt);
-    let lower = ParameterVector::zeros();
-    let upper = phi * 3.0;
-    if let ModelKnowledge::Adaptive(a) = &mut config.model {
+    let rate = 10_000.0;
+    let dt = 1.0 / rate;
+    let mut config = board::servo_config(rate as f32, u32::MAX, ActuationDelay::None);
+    let phi = DynamicParameters::<f32>::paper().to_vector();
+    let (lower, upper) = (ParameterVector::zeros(), phi * 3.0);
+    if let ModelKnowledge::Adaptive(a) = &mut config.controller.model {
         a.bounds = Some(ParameterBounds { lower, upper });
     }
     let subtask = AnySubTask::JointTarget(JointTarget {
         joint: Joint::Second,
         target: 1.0,
     });
-    let mut controller = Controller::new(config, subtask).expect("valid configuration");
-    let circle = Circle::paper();
-    let mut noise = Noise(0x9E37_79B9_7F4A_7C15);
-    let mut x = SVector::<f64, 6>::from([0.1, 0.5, 1.5, 0.0, 0.0, 0.0]);
-    let rhs = |s: &SVector<f64, 6>, tau: &Vector3<f64>| {
-        let q = Vector3::new(s[0], s[1], s[2]);
-        let qd = Vector3::new(s[3], s[4], s[5]);
-        let qdd = forward_dynamics(&geometry, &truth, &JointTrig::new(&q), &qd, tau).unwrap_or_default();
-        SVector::<f64, 6>::from([qd.x, qd.y, qd.z, qdd.x, qdd.y, qdd.z])
+    let mut encoders = sim_encoders(board::encoder());
+    *encoders.0.spi_mut() = SimEncoder::new().with_noise(3, 11);
+    *encoders.1.spi_mut() = SimEncoder::new().with_noise(3, 12);
+    *encoders.2.spi_mut() = SimEncoder::new().with_noise(3, 13);
+    let mut servo = ServoLoop::new(
+        config,
+        subtask,
+        Circle::paper(),
+        encoders,
+        sim_motors(board::motor(), board::PWM_MAX),
+    )
+    .expect("valid configuration");
+    let mut rig = Rig {
+        plant: Plant::<f64>::paper(Vector3::from(board::HOME.map(f64::from))),
+        shaft_offsets: [0.7, -2.1, 3.0],
+        substeps: 1,
     };
-    let steps = (seconds / dt).round() as u64;
+    rig.sense(servo.encoders_mut());
+    servo.arm(Some(board::HOME)).expect("arms");
+    let g = servo.config().controller.geometry;
+    let geometry = ArmGeometry {
+        link_lengths: g.link_lengths.map(f64::from),
+        gravity: f64::from(g.gravity),
+    };
+    let reference = Circle::<f64>::paper();
+    let steps = (seconds * rate).round() as u64;
     let (mut worst_e, mut worst_ys, mut flagged) = (0.0f64, 0.0f64, 0u64);
     for k in 0..steps {
-        let t = k as f64 * dt;
-        let q = Vector3::new(quantize(x[0]), quantize(x[1]), quantize(x[2]));
-        let qd = Vector3::new(x[3], x[4], x[5])
-            + Vector3::new(noise.normal(), noise.normal(), noise.normal()) * 0.01;
-        let out = controller
-            .step(&q, &qd, &circle.sample(t))
-            .expect("the soak never feeds bad input");
-        let est = controller.parameters();
+        let report = servo.tick().unwrap_or_else(|e| panic!("tick {k}: {e:?}"));
+        let est = servo.controller().parameters();
         assert!(
             est.iter()
                 .zip(lower.iter().zip(upper.iter()))
                 .all(|(p, (lo, hi))| p >= lo && p <= hi),
-            "φ̂ left its box at t = {t}"
+            "φ̂ left its box at tick {k}"
         );
-        flagged += (out.flags.singular || out.flags.saturated) as u64;
+        flagged += (report.flags.singular || report.flags.saturated) as u64;
+        assert!(rig.actuate(servo.motors_mut(), dt), "plant failed at tick {k}");
+        rig.sense(servo.encoders_mut());
+        let t = (k + 1) as f64 * dt;
         if t >= 10.0 {
-            worst_e = worst_e.max(out.task_error.norm());
-            worst_ys = worst_ys.max(out.subtask_value.abs());
+            let q = &rig.plant.theta;
+            let x = Kinematics::new(&geometry, &JointTrig::new(q), &Vector3::zeros()).position;
+            worst_e = worst_e.max((reference.sample(t).position - x).norm());
+            worst_ys = worst_ys.max((q.y - 1.0).abs());
         }
-        let tau = out.torque;
-        let k1 = rhs(&x, &tau);
-        let k2 = rhs(&(x + k1 * (dt / 2.0)), &tau);
-        let k3 = rhs(&(x + k2 * (dt / 2.0)), &tau);
-        let k4 = rhs(&(x + k3 * dt), &tau);
-        x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0);
-        assert!(
-            x.iter().all(|v| v.is_finite()),
-            "plant state non-finite at t = {t}"
-        );
     }
+    assert_eq!(servo.state(), State::Armed);
     println!(
-        "soak {seconds} s ({steps} steps): max|e| after 10 s = {:.3} mm, max|y_s| = {:.4} rad, \
-         singular/saturated steps = {flagged}, φ̂ = {:?}",
+        "soak {seconds} s ({steps} ticks of the f32 servo loop): max|e| after 10 s = {:.3} mm, \
+         max|y_s| = {:.4} rad, singular/saturated ticks = {flagged}, dropped frames = {}, φ̂ = {:?}",
         worst_e * 1e3,
         worst_ys,
-        controller.parameters().as_slice()
+        servo.counters().dropped_frames,
+        servo.controller().parameters().as_slice()
     );
     assert!(
         worst_e < TRACKING_BOUND,

@@ -241,7 +241,7 @@ fn SysTick() {
                 _ => inject.spi_errors = 1,
             }
         }
-        let t = app.servo.time();
+        let t = app.servo.time() as f32;
         let _ = app.servo.tick_timed(now);
         // Judge the true arm, not what the encoders say.
         let trig = JointTrig::new(&app.rig.plant.theta);
