@@ -6,7 +6,7 @@ use crate::as5047::EncoderConfig;
 use crate::motor::MotorConfig;
 use crate::servo::{ServoConfig, StabilityGate, StallCheck};
 use controller_core::stability::{ActuationDelay, JointRange};
-use controller_core::{ControllerConfig, DynamicParameters};
+use controller_core::{Circle, ControllerConfig, DynamicParameters};
 
 /// Motor turns per joint turn (all joints).
 pub const GEAR_RATIO: f32 = 30.0;
@@ -67,4 +67,9 @@ pub fn servo_config(rate_hz: f32, deadline: u32, delay: ActuationDelay) -> Servo
             ticks: (0.1 * rate_hz) as u32,
         }),
     }
+}
+
+/// The desired path: the paper's circle.
+pub fn trajectory() -> Circle<f32> {
+    Circle::paper()
 }

@@ -11,6 +11,7 @@
 //! | [`timing`] | last/max step duration (ODrive-style task timer) |
 //! | [`board`] | the example rig's numbers |
 //! | [`pose`] | a joint pose on the path (to start a simulated arm at any clock time) |
+//! | `runtime` | (MCU builds) the shared panic → HardFault path of the board binaries |
 //! | [`sim`] | plant model and fake encoder/PWM/pins for HIL on the host and on QEMU |
 //!
 //! See `PORTING.md` for putting it on a board.
@@ -34,6 +35,8 @@ pub mod fault;
 pub mod motor;
 pub mod motors;
 pub mod pose;
+#[cfg(all(feature = "rt", target_os = "none"))]
+pub mod runtime;
 pub mod servo;
 pub mod sim;
 pub mod timing;
@@ -44,6 +47,8 @@ pub use encoders::Encoders;
 pub use fault::{ArmError, ConfigureError, Fault, SampleError, SpiFault};
 pub use motor::{Motor, MotorCommand, MotorConfig};
 pub use motors::{JointError, Motors, OutputKind};
-pub use servo::{Counters, Inactive, ServoConfig, ServoLoop, StabilityGate, StallCheck, State, TickReport};
+pub use servo::{
+    Counters, Inactive, ServoConfig, ServoLoop, StabilityGate, StallCheck, State, Status, TickReport,
+};
 pub use timing::TaskTimer;
 pub use velocity::TrackingObserver;

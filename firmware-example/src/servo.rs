@@ -117,6 +117,22 @@ pub struct TickReport {
     pub commands: [MotorCommand; 3],
 }
 
+/// What a status or telemetry task reads of the loop: copied out by the servo tick, so a
+/// lower-priority task never holds the loop itself.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Status {
+    /// Disarmed, armed or faulted.
+    pub state: State,
+    /// Step, dropped-frame and fault counters.
+    pub counters: Counters,
+    /// Last and maximum step duration.
+    pub timer: TaskTimer,
+    /// Ticks since the trajectory started.
+    pub ticks: u64,
+    /// The last tick that ran the controller, if the last tick did.
+    pub last: Option<TickReport>,
+}
+
 /// Why a tick did nothing.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -331,6 +347,17 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
     /// The controller (for φ̂ and its configuration).
     pub fn controller(&self) -> &Controller<f32, S> {
         &self.controller
+    }
+
+    /// A snapshot for a status task; `last` is the result of the latest tick.
+    pub fn status(&self, last: Result<TickReport, Inactive>) -> Status {
+        Status {
+            state: self.state,
+            counters: self.counters,
+            timer: self.timer,
+            ticks: self.clock.ticks(),
+            last: last.ok(),
+        }
     }
 
     /// The configuration.

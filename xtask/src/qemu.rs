@@ -1,9 +1,11 @@
-//! `cargo xtask qemu`: the firmware closed loop on QEMU mps2-an386 (Cortex-M4F).
+//! `cargo xtask qemu [--start-time S]`: the firmware closed loop on QEMU netduinoplus2 (an
+//! STM32F405, Cortex-M4F).
 //!
 //! Builds `firmware-example`'s `qemu-closed-loop` binary for thumbv7em-none-eabihf in
 //! release, runs it under QEMU with `-icount` (simulated time = instruction time, so the run
 //! is deterministic), decodes its defmt output with `defmt-print`, and ends with
-//! `qemu closed loop: max|e| 10-20 s = <value> mm, faults = <n>`.
+//! `qemu closed loop: max|e| 10-20 s = <value> mm, faults = <n>`. `--start-time S` starts
+//! the loop's trajectory clock at S seconds (passed as the semihosting command line).
 
 use crate::setup::{cargo, describe, ensure_defmt_print, ensure_qemu, ensure_thumb_target, root, run as sh};
 use std::io::{BufRead, BufReader};
@@ -60,6 +62,11 @@ fn parse(line: &str) -> Result<Outcome, String> {
 
 /// Builds and runs the closed loop; returns its result line's numbers.
 pub fn closed_loop() -> Result<Outcome, String> {
+    closed_loop_at("0")
+}
+
+/// The closed loop with its trajectory clock started at `start_time` seconds.
+pub fn closed_loop_at(start_time: &str) -> Result<Outcome, String> {
     ensure_thumb_target()?;
     ensure_qemu()?;
     ensure_defmt_print()?;
@@ -84,14 +91,17 @@ pub fn closed_loop() -> Result<Outcome, String> {
     let mut qemu = Command::new("qemu-system-arm");
     qemu.args([
         "-M",
-        "mps2-an386",
+        "netduinoplus2",
         "-nographic",
         "-monitor",
         "none",
         "-serial",
         "none",
     ])
-    .args(["-semihosting-config", "enable=on,target=native"])
+    .args([
+        "-semihosting-config",
+        &format!("enable=on,target=native,arg={BIN},arg=start-time={start_time}"),
+    ])
     .args(["-icount", &format!("shift={ICOUNT_SHIFT},align=off,sleep=off")])
     .arg("-kernel")
     .arg(&elf)
@@ -167,10 +177,23 @@ fn summary(o: &Outcome) -> String {
 }
 
 pub fn run(args: &[String]) -> Result<(), String> {
-    if let Some(a) = args.first() {
-        return Err(format!("`cargo xtask qemu` takes no arguments (got `{a}`)"));
-    }
-    let o = closed_loop()?;
+    let start_time = match args {
+        [] => "0".to_string(),
+        [flag, s]
+            if flag == "--start-time"
+                && !s.is_empty()
+                && s.chars().all(|c| c.is_ascii_digit() || c == '.') =>
+        {
+            s.clone()
+        }
+        _ => {
+            return Err(format!(
+                "usage: `cargo xtask qemu [--start-time SECONDS]` (got `{}`)",
+                args.join(" ")
+            ))
+        }
+    };
+    let o = closed_loop_at(&start_time)?;
     eprintln!(
         "  {} steps at 10 kHz of simulated time in {:.1} s wall; step max {} of {} instructions; \
          {} frames dropped",

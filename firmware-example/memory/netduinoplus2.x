@@ -1,0 +1,6 @@
+/* QEMU netduinoplus2 (an STM32F405RG): 1 MiB flash, 128 KiB SRAM1+SRAM2 (CCM unused). */
+MEMORY
+{
+  FLASH : ORIGIN = 0x08000000, LENGTH = 1024K
+  RAM   : ORIGIN = 0x20000000, LENGTH = 128K
+}
