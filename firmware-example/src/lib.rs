@@ -9,7 +9,8 @@
 //! | [`servo`] | the loop: sample, estimate, step, write; faults; deadline; start-up gate |
 //! | [`fault`] | latched fault codes and refusal reasons |
 //! | [`timing`] | last/max step duration (ODrive-style task timer) |
-//! | [`board`] | the example rig's numbers |
+//! | [`arm`] | one configuration of the arm (geometry, parameters, gains, sub-task, trajectory, drive, limits) |
+//! | [`board`] | the example rig: [`board::ARM`] read from `arm.toml` at build time, and the loop's configuration from it |
 //! | [`pose`] | a joint pose on the path (to start a simulated arm at any clock time) |
 //! | `runtime` | (MCU builds) the shared panic → HardFault path of the board binaries |
 //! | [`sim`] | plant model and fake encoder/PWM/pins for HIL on the host and on QEMU |
@@ -28,6 +29,7 @@
     )
 )]
 
+pub mod arm;
 pub mod as5047;
 pub mod board;
 pub mod encoders;

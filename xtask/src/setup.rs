@@ -69,10 +69,20 @@ fn have(program: &str) -> bool {
 pub fn ensure_thumb_target() -> Result<(), String> {
     let installed =
         output(Command::new("rustup").args(["target", "list", "--installed"])).unwrap_or_default();
-    if installed.lines().any(|l| l.trim() == "thumbv7em-none-eabihf") {
+    if !installed.lines().any(|l| l.trim() == "thumbv7em-none-eabihf") {
+        run(Command::new("rustup").args(["target", "add", "thumbv7em-none-eabihf"]))?;
+    }
+    ensure_flip_link()
+}
+
+/// `cargo install flip-link --locked` unless it is on PATH: `.cargo/config.toml` links
+/// every thumbv7em binary through it (stack-overflow protection).
+pub fn ensure_flip_link() -> Result<(), String> {
+    let found = Command::new("flip-link").arg("--help").output().is_ok();
+    if found {
         return Ok(());
     }
-    run(Command::new("rustup").args(["target", "add", "thumbv7em-none-eabihf"]))
+    run(cargo().args(["install", "flip-link", "--locked"]))
 }
 
 /// `apt-get install -y qemu-system-arm` unless `qemu-system-arm` answers.

@@ -119,7 +119,7 @@ mod app {
     use controller_core::model::kinematics::Kinematics;
     use controller_core::model::trig::JointTrig;
     use controller_core::stability::ActuationDelay;
-    use controller_core::{ArmGeometry, Joint, JointTarget, Trajectory};
+    use controller_core::{ArmGeometry, Joint, Trajectory};
     use defmt_semihosting as _;
     use firmware_example::board;
     use firmware_example::pose::pose_with_theta2;
@@ -161,10 +161,7 @@ mod app {
             exit(false)
         };
         let trajectory = board::trajectory();
-        let subtask = AnySubTask::JointTarget(JointTarget {
-            joint: Joint::Second,
-            target: 1.0,
-        });
+        let subtask = board::subtask();
         let config = board::servo_config(RATE_HZ as f32, DEADLINE_COUNTS, ActuationDelay::None);
         let g = config.controller.geometry;
         let geometry = ArmGeometry {
@@ -177,12 +174,19 @@ mod app {
             angular_rate: f64::from(trajectory.angular_rate),
             ramp_rate: f64::from(trajectory.ramp_rate),
         };
-        // A fresh start begins at home; a later one at rest on the path with θ₂ = 1 rad.
+        // A fresh start begins at home; a later one at rest on the path, with θ₂ where the
+        // sub-task wants it (or at home).
+        let arm = board::ARM;
+        let theta2 = match arm.subtask.joint {
+            Joint::Second => arm.subtask.target,
+            _ => arm.home[1],
+        };
         let home = if start == 0 {
-            board::HOME
+            arm.home
         } else {
             let x = reference.sample(start as f64 / f64::from(RATE_HZ)).position;
-            match pose_with_theta2(&geometry, Vector2::new(x.x, x.y), 1.0, f64::from(board::HOME[2])) {
+            let (theta2, near) = (f64::from(theta2), f64::from(arm.home[2]));
+            match pose_with_theta2(&geometry, Vector2::new(x.x, x.y), theta2, near) {
                 Some(q) => q.map(|v| v as f32),
                 None => {
                     defmt::error!("the path is out of reach at the start time");
@@ -190,8 +194,14 @@ mod app {
                 }
             }
         };
+        // The emulated arm is the configured one.
         let rig = Rig {
-            plant: Plant::<f32>::paper(Vector3::from(home)),
+            plant: Plant {
+                geometry: arm.geometry,
+                params: arm.parameters,
+                theta: Vector3::from(home),
+                theta_dot: Vector3::zeros(),
+            },
             shaft_offsets: [0.7, -2.1, 3.0],
             substeps: 1,
         };

@@ -86,7 +86,6 @@ unsafe fn HardFault(frame: &cortex_m_rt::ExceptionFrame) -> ! {
 mod app {
     use super::*;
     use controller_core::stability::ActuationDelay;
-    use controller_core::{Joint, JointTarget};
     use core::mem::MaybeUninit;
     use cortex_m::peripheral::DWT;
     use defmt_rtt as _;
@@ -174,10 +173,7 @@ mod app {
             ),
         );
 
-        let subtask = AnySubTask::JointTarget(JointTarget {
-            joint: Joint::Second,
-            target: 1.0,
-        });
+        let subtask = board::subtask();
         let config = board::servo_config(RATE_HZ as f32, DEADLINE_CYCLES, ActuationDelay::None);
         let mut servo = match ServoLoop::new(config, subtask, board::trajectory(), encoders, motors) {
             Ok(s) => s,
