@@ -51,4 +51,6 @@ pub use model::params::{
 pub use nalgebra;
 pub use scalar::Real;
 pub use subtask::{AnySubTask, JointLimitBand, JointTarget, SubTask, ToolOrientation, UnitSubTask};
-pub use trajectory::{AnyTrajectory, Circle, DesiredSample, QuinticMove, Trajectory};
+pub use trajectory::{
+    AnyTrajectory, Circle, DesiredSample, QuinticMove, Recurrence, Trajectory, TrajectoryClock,
+};

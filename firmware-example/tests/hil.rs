@@ -5,7 +5,7 @@
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
 use controller_core::stability::ActuationDelay;
-use controller_core::{ArmGeometry, Circle, Trajectory};
+use controller_core::{ArmGeometry, Circle, Joint, Trajectory};
 use firmware_example::board;
 use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig, SimEncoders, SimMotors};
 use firmware_example::{ServoLoop, State};
@@ -168,7 +168,10 @@ fn a_lost_encoder_stops_the_arm_safely() {
     assert_eq!(r.faults, 1);
     assert!(matches!(
         r.state,
-        State::Faulted(firmware_example::Fault::EncoderLost { joint: 0, .. })
+        State::Faulted(firmware_example::Fault::EncoderLost {
+            joint: Joint::First,
+            ..
+        })
     ));
     assert_eq!(r.dropped, u32::from(servo.config().max_consecutive_bad_frames));
     // Drivers disabled: the plant gets no torque and falls under gravity.
