@@ -12,6 +12,7 @@
 //! | (20), (21), (49): y_s, J_s | [`subtask`] |
 //! | Section V desired circle | [`trajectory`] |
 //! | sampled-data stability of K_r vs T_s (not in the paper) | [`stability`] |
+//! | (1) with the true parameters and the world's faults, RK4: the simulated arm | [`plant`] |
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
@@ -27,6 +28,7 @@ pub mod error;
 pub mod joint;
 pub mod linalg;
 pub mod model;
+pub mod plant;
 pub mod scalar;
 pub mod stability;
 pub mod subtask;

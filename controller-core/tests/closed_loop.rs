@@ -1,53 +1,15 @@
-//! Physics checks: energy of the unforced plant, the Lyapunov identity (32) of the
-//! exact-model closed loop, and f32 against f64 along the paper's scenario.
+//! Closed-loop checks: the Lyapunov identity (32) of the exact-model closed loop, and f32
+//! against f64 along the paper's scenario. The plant's own physics: `tests/plant.rs`.
 
 mod common;
 
 use common::*;
 use controller_core::control::law::evaluate;
-use controller_core::model::dynamics::{forward_dynamics, inertia, kinetic_energy, potential_energy};
+use controller_core::model::dynamics::inertia;
 use controller_core::model::trig::JointTrig;
 use controller_core::*;
-use nalgebra::{SVector, Vector3};
+use nalgebra::SVector;
 use proptest::prelude::*;
-
-#[test]
-fn unforced_frictionless_plant_conserves_energy() {
-    let g = geometry();
-    let mut p = params();
-    p.friction = [0.0; 3];
-    let rhs = |_t: f64, x: &SVector<f64, 6>| {
-        let (q, qd) = split(x);
-        let qdd = forward_dynamics(&g, &p, &JointTrig::new(&q), &qd, &Vector3::zeros()).expect("SPD");
-        SVector::<f64, 6>::from([qd.x, qd.y, qd.z, qdd.x, qdd.y, qdd.z])
-    };
-    let energy = |x: &SVector<f64, 6>| {
-        let (q, qd) = split(x);
-        let trig = JointTrig::new(&q);
-        kinetic_energy(&p, &trig, &qd) + potential_energy(&g, &p, &trig)
-    };
-    let drift = |h: f64| {
-        let mut x = SVector::<f64, 6>::from([0.1, 0.5, 1.5, 1.0, -2.0, 3.0]);
-        let e0 = energy(&x);
-        let mut worst: f64 = 0.0;
-        let n = (2.0 / h).round() as usize;
-        for k in 0..n {
-            x = rk4(&rhs, k as f64 * h, &x, h);
-            worst = worst.max((energy(&x) - e0).abs());
-        }
-        worst
-    };
-    // The arm swings wildly for 2 s (≈ 12 J exchanged between T and U). If M, C and G are
-    // consistent the only drift is RK4's truncation error, which falls as h⁴; an
-    // inconsistent model leaves a drift that does not shrink with h.
-    let (coarse, fine) = (drift(2e-4), drift(1e-4));
-    println!("energy drift over 2 s: {coarse:e} J at h = 0.2 ms, {fine:e} J at h = 0.1 ms");
-    assert!(
-        coarse / fine > 10.0,
-        "drift does not fall like h⁴: {coarse:e} → {fine:e}"
-    );
-    assert!(fine < 1e-6, "energy drift {fine:e} J");
-}
 
 /// V₁ = ½eᵀe + ½rᵀMr + ½y_s² (27) at a closed-loop state.
 fn lyapunov(cfg: &ControllerConfig<f64>, x: &SVector<f64, 6>, t: f64) -> (f64, f64) {
