@@ -5,8 +5,7 @@
 //!
 //! `SOAK_SECONDS` shortens the run (CI uses the full hour only if it fits; see xtask).
 
-use controller_core::model::dynamics::forward_dynamics;
-use controller_core::model::trig::JointTrig;
+use controller_core::plant::Plant;
 use controller_core::*;
 use nalgebra::{SVector, Vector3};
 
@@ -42,9 +41,8 @@ fn one_hour_at_10_khz_with_noise_and_projection() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(3600.0);
     let dt = 1e-4;
-    let geometry = ArmGeometry::<f64>::paper();
-    let truth = DynamicParameters::<f64>::paper();
-    let phi = truth.to_vector();
+    let plant = Plant::<f64>::paper();
+    let phi = plant.params.to_vector();
     let mut config = ControllerConfig::paper_adaptive(dt);
     let lower = ParameterVector::zeros();
     let upper = phi * 3.0;
@@ -59,12 +57,6 @@ fn one_hour_at_10_khz_with_noise_and_projection() {
     let circle = Circle::paper();
     let mut noise = Noise(0x9E37_79B9_7F4A_7C15);
     let mut x = SVector::<f64, 6>::from([0.1, 0.5, 1.5, 0.0, 0.0, 0.0]);
-    let rhs = |s: &SVector<f64, 6>, tau: &Vector3<f64>| {
-        let q = Vector3::new(s[0], s[1], s[2]);
-        let qd = Vector3::new(s[3], s[4], s[5]);
-        let qdd = forward_dynamics(&geometry, &truth, &JointTrig::new(&q), &qd, tau).unwrap_or_default();
-        SVector::<f64, 6>::from([qd.x, qd.y, qd.z, qdd.x, qdd.y, qdd.z])
-    };
     let steps = (seconds / dt).round() as u64;
     let (mut worst_e, mut worst_ys, mut flagged) = (0.0f64, 0.0f64, 0u64);
     for k in 0..steps {
@@ -88,11 +80,9 @@ fn one_hour_at_10_khz_with_noise_and_projection() {
             worst_ys = worst_ys.max(out.subtask_value.abs());
         }
         let tau = out.torque;
-        let k1 = rhs(&x, &tau);
-        let k2 = rhs(&(x + k1 * (dt / 2.0)), &tau);
-        let k3 = rhs(&(x + k2 * (dt / 2.0)), &tau);
-        let k4 = rhs(&(x + k3 * dt), &tau);
-        x += (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (dt / 6.0);
+        x = plant
+            .advance(t, &x, dt, 1, |_| tau)
+            .unwrap_or_else(|e| panic!("plant failed at t = {t}: {e}"));
         assert!(
             x.iter().all(|v| v.is_finite()),
             "plant state non-finite at t = {t}"

@@ -1,9 +1,10 @@
-//! Helpers shared by the verification tests: the paper's set-up, a plant and RK4.
+//! Helpers shared by the verification tests: the paper's set-up, and the plant and RK4 of
+//! `controller_core::plant` with infallible signatures.
 #![allow(dead_code)]
 
-use controller_core::model::dynamics::forward_dynamics;
-use controller_core::model::trig::JointTrig;
+use controller_core::plant::{rk4_step, Plant};
 use controller_core::*;
+use core::convert::Infallible;
 use nalgebra::{SVector, Vector3};
 
 pub fn geometry() -> ArmGeometry<f64> {
@@ -30,27 +31,22 @@ pub fn exact_config(law: NullSpaceLaw) -> ControllerConfig<f64> {
     c
 }
 
-/// Plant state [θ, θ̇] → [θ̇, θ̈] under torque τ.
+/// Plant state [θ, θ̇] → [θ̇, θ̈] under torque τ (the paper's arm, no faults).
 pub fn plant_rhs(state: &SVector<f64, 6>, tau: &Vector3<f64>) -> SVector<f64, 6> {
-    let q = Vector3::new(state[0], state[1], state[2]);
-    let qd = Vector3::new(state[3], state[4], state[5]);
-    let trig = JointTrig::new(&q);
-    let qdd = forward_dynamics(&geometry(), &params(), &trig, &qd, tau).expect("M is positive definite");
-    SVector::<f64, 6>::from([qd.x, qd.y, qd.z, qdd.x, qdd.y, qdd.z])
+    Plant::new(geometry(), params())
+        .derivative(0.0, state, tau)
+        .expect("M is positive definite")
 }
 
-/// One classical RK4 step of dx/dt = f(t, x).
+/// One RK4 step of dx/dt = f(t, x).
 pub fn rk4<const N: usize>(
     f: &impl Fn(f64, &SVector<f64, N>) -> SVector<f64, N>,
     t: f64,
     x: &SVector<f64, N>,
     h: f64,
 ) -> SVector<f64, N> {
-    let k1 = f(t, x);
-    let k2 = f(t + h / 2.0, &(x + k1 * (h / 2.0)));
-    let k3 = f(t + h / 2.0, &(x + k2 * (h / 2.0)));
-    let k4 = f(t + h, &(x + k3 * h));
-    x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
+    let mut f = |t: f64, x: &SVector<f64, N>| Ok::<_, Infallible>(f(t, x));
+    rk4_step(&mut f, t, x, h).unwrap_or_else(|e| match e {})
 }
 
 pub fn split(state: &SVector<f64, 6>) -> (Vector3<f64>, Vector3<f64>) {
