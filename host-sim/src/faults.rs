@@ -6,13 +6,12 @@
 //!
 //! | fault | what happens at tick k |
 //! |---|---|
-//! | `payload_step` | from the first tick at or after `time`, the *plant* carries an extra point mass at the tip of link 3 ([`with_tip_payload`]); the controller is not told |
+//! | `payload_step` | from the first tick at or after `time`, the *plant* carries an extra point mass at the tip of link 3 (`controller_core::plant::with_tip_payload`); the controller is not told |
 //! | `dropped_samples` | the controller is handed the previous tick's measurement (θ and θ̇ of all joints), as the firmware holds the last good frame |
 //! | `corrupt_samples` | `offset` rad is added to one joint's measured θ for one tick (θ̇ untouched: the simulator measures it directly) |
 //! | `stuck_encoder` | from `from` on, one joint's measured θ stays at its last value and its measured θ̇ is 0 (what differentiating a frozen angle gives) |
 //! | `missed_deadlines` | `Controller::step` does not run: the previous τ is held for one more period and φ̂ is not updated |
 
-use controller_core::DynamicParameters;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -156,34 +155,6 @@ impl FaultSpec {
     }
 }
 
-/// φ of the arm with a point mass `mass` added at the tip of link 3 (distance l₃ from
-/// joint 3).
-///
-/// With the lumped parameters of `PhysicalParameters::to_lumped`, link 3 enters only through
-/// m₃, m₃c₃ and I₃ + m₃c₃² (its inertia about joint 3). A point mass m at the tip adds m to
-/// m₃, m·l₃ to m₃c₃ and m·l₃² to I₃ + m₃c₃², so
-///
-/// β₁ += m(l₁² + l₂² + l₃²), β₂ += m(l₂² + l₃²), β₃ += m l₃²,
-/// p₁ += m l₁l₂, p₂ += m l₁l₃, p₃ += m l₂l₃,
-/// a₁ += m l₁, a₂ += m l₂, a₃ += m l₃; friction unchanged.
-///
-/// (Check: the tip's kinetic energy ½m‖ẋ‖² with ‖x‖² = Σl² + 2l₁l₂c₂ + 2l₁l₃c₂₃ + 2l₂l₃c₃ gives
-/// exactly the β₁, p increments; a test compares with `to_lumped` of the combined link.)
-pub fn with_tip_payload(params: &DynamicParameters<f64>, l: [f64; 3], mass: f64) -> DynamicParameters<f64> {
-    let [l1, l2, l3] = l;
-    let mut p = *params;
-    p.beta[0] += mass * (l1 * l1 + l2 * l2 + l3 * l3);
-    p.beta[1] += mass * (l2 * l2 + l3 * l3);
-    p.beta[2] += mass * l3 * l3;
-    p.p[0] += mass * l1 * l2;
-    p.p[1] += mass * l1 * l3;
-    p.p[2] += mass * l2 * l3;
-    p.gravity_moment[0] += mass * l1;
-    p.gravity_moment[1] += mass * l2;
-    p.gravity_moment[2] += mass * l3;
-    p
-}
-
 /// What the injector decided for one tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TickFaults {
@@ -315,12 +286,10 @@ mod tests {
     //! from measurements (printed with `--nocapture`) with a margin; the README's fault table
     //! lists the measured values.
     use super::*;
-    use crate::plant::ArmParams;
     use crate::scenario::{load, NoiseSpec, Scenario};
     use crate::sim::{run, Outcome, RunOptions, Sample};
     use controller_core::model::kinematics::Kinematics;
     use controller_core::model::trig::JointTrig;
-    use controller_core::PhysicalParameters;
 
     /// paper-set2 at 10 kHz (the firmware's setting) for `duration` s with `faults`.
     fn scenario(duration: f64, faults: Option<FaultSpec>) -> Scenario {
@@ -377,37 +346,6 @@ mod tests {
             }
         }
         last_out
-    }
-
-    #[test]
-    fn tip_payload_formula_matches_the_combined_physical_link() {
-        // A point mass m at l₃ merged into link 3 (mass m₃ + m, centre of mass and inertia
-        // about it by the parallel-axis theorem), through PhysicalParameters::to_lumped.
-        let l: [f64; 3] = [0.4, 0.36, 0.3];
-        let base = PhysicalParameters::<f64> {
-            mass: [3.0, 2.2, 1.3],
-            com_distance: [0.2, 0.17, 0.12],
-            com_inertia: [0.05, 0.03, 0.01],
-            length: l,
-            gravity: 9.81,
-        };
-        let fd = [5.3, 2.4, 1.1];
-        for m in [0.25f64, 1.0, 3.0] {
-            let (m3, c3, i3) = (base.mass[2], base.com_distance[2], base.com_inertia[2]);
-            let c = (m3 * c3 + m * l[2]) / (m3 + m);
-            let i = i3 + m3 * (c3 - c).powi(2) + m * (l[2] - c).powi(2);
-            let mut merged = base;
-            merged.mass[2] = m3 + m;
-            merged.com_distance[2] = c;
-            merged.com_inertia[2] = i;
-            let expected = merged.to_lumped(fd).1.to_vector();
-            let got = with_tip_payload(&base.to_lumped(fd).1, l, m).to_vector();
-            assert!((expected - got).amax() < 1e-12, "m = {m}: {expected} vs {got}");
-        }
-        // And the paper's lumped plant: a 1 kg tip mass doubles a₃ = m₃c₃ = 0.3 kg·m.
-        let (geo, p) = ArmParams::paper().resolve().unwrap_or_else(|e| panic!("{e}"));
-        let q = with_tip_payload(&p, geo.link_lengths, 1.0);
-        assert!((q.gravity_moment[2] - 0.6).abs() < 1e-12);
     }
 
     #[test]

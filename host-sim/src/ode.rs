@@ -1,42 +1,11 @@
-//! ODE integrators: classical fixed-step RK4 (plant sub-steps in sampled-data mode) and the
-//! Dormand–Prince 5(4) pair with error control (continuous-time mode).
+//! The Dormand–Prince 5(4) pair with error control, for continuous-time runs (the law inside
+//! the ODE, φ̂ part of the state). Fixed-step RK4 (sampled data) is `controller_core::plant`'s.
 //!
-//! Both are generic over the state dimension and take a right-hand side that may fail (the
-//! controller evaluated inside the RHS can refuse a state), so that a diverging run stops with
-//! a message instead of integrating NaN.
+//! Generic over the state dimension, with a right-hand side that may fail (the controller
+//! evaluated inside the RHS can refuse a state), so that a diverging run stops with a message
+//! instead of integrating NaN.
 
 use nalgebra::SVector;
-
-/// One classical Runge–Kutta step of size `h` from (t, y) (global error O(h⁴)).
-pub fn rk4_step<const N: usize, E>(
-    f: &mut impl FnMut(f64, &SVector<f64, N>) -> Result<SVector<f64, N>, E>,
-    t: f64,
-    y: &SVector<f64, N>,
-    h: f64,
-) -> Result<SVector<f64, N>, E> {
-    let k1 = f(t, y)?;
-    let k2 = f(t + 0.5 * h, &(y + k1 * (0.5 * h)))?;
-    let k3 = f(t + 0.5 * h, &(y + k2 * (0.5 * h)))?;
-    let k4 = f(t + h, &(y + k3 * h))?;
-    Ok(y + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0))
-}
-
-/// Integrates from t0 to t1 with `n` equal RK4 steps.
-pub fn rk4_interval<const N: usize, E>(
-    f: &mut impl FnMut(f64, &SVector<f64, N>) -> Result<SVector<f64, N>, E>,
-    t0: f64,
-    y: &SVector<f64, N>,
-    t1: f64,
-    n: usize,
-) -> Result<SVector<f64, N>, E> {
-    let n = n.max(1);
-    let h = (t1 - t0) / n as f64;
-    let mut y = *y;
-    for i in 0..n {
-        y = rk4_step(f, t0 + i as f64 * h, &y, h)?;
-    }
-    Ok(y)
-}
 
 /// Why an adaptive integration stopped.
 #[derive(Debug, Clone, PartialEq)]
@@ -245,23 +214,6 @@ mod tests {
             let d = (exact(t + h) - exact(t - h)) / (2.0 * h);
             let f = rhs(t, &exact(t)).unwrap_or_else(|e| match e {});
             assert!((d - f).norm() < 1e-6, "t = {t}: {d} vs {f}");
-        }
-    }
-
-    fn rk4_error(n: usize) -> f64 {
-        let y0 = Vector2::new(1.0, 0.0);
-        let y = rk4_interval(&mut rhs, 0.0, &y0, 5.0, n).unwrap_or_else(|e| match e {});
-        (y - exact(5.0)).norm()
-    }
-
-    #[test]
-    fn rk4_converges_with_order_four() {
-        let mut previous = rk4_error(100);
-        for n in [200, 400, 800] {
-            let e = rk4_error(n);
-            let order = (previous / e).log2();
-            assert!((3.8..4.2).contains(&order), "n = {n}: observed order {order}");
-            previous = e;
         }
     }
 

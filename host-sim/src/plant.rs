@@ -1,11 +1,8 @@
-//! The simulated arm: eq. (1) with the *true* parameters, kept apart from anything the
-//! controller knows or estimates.
+//! The true arm's parameters as a scenario or parameter file writes them. The arm itself is
+//! `controller_core::plant::Plant`, the one the firmware's emulated rig and the tests run.
 
-use controller_core::model::dynamics;
-use controller_core::model::trig::JointTrig;
 use controller_core::stability::JointRange;
 use controller_core::{ArmGeometry, DynamicParameters, PhysicalParameters};
-use nalgebra::{SVector, Vector3};
 use serde::{Deserialize, Serialize};
 
 /// Arm parameters as a user writes them: link lengths `l`, gravity `g`, viscous friction
@@ -158,64 +155,9 @@ pub fn min_inertia_eigenvalue(params: &DynamicParameters<f64>) -> Option<f64> {
     lambda.is_finite().then_some(lambda)
 }
 
-/// The true arm.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Plant {
-    /// Link lengths and g.
-    pub geometry: ArmGeometry<f64>,
-    /// The true lumped parameters.
-    pub params: DynamicParameters<f64>,
-}
-
-/// The plant refused a state (M not positive definite or a non-finite result).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PlantError;
-
-impl Plant {
-    /// θ̈ = M⁻¹(τ − Cθ̇ − G − F_dθ̇).
-    pub fn acceleration(
-        &self,
-        theta: &Vector3<f64>,
-        theta_dot: &Vector3<f64>,
-        torque: &Vector3<f64>,
-    ) -> Result<Vector3<f64>, PlantError> {
-        let trig = JointTrig::new(theta);
-        let acc = dynamics::forward_dynamics(&self.geometry, &self.params, &trig, theta_dot, torque)
-            .ok_or(PlantError)?;
-        if acc.iter().all(|v| v.is_finite()) {
-            Ok(acc)
-        } else {
-            Err(PlantError)
-        }
-    }
-
-    /// The state derivative for y = [θ, θ̇] under constant τ.
-    pub fn derivative(
-        &self,
-        y: &SVector<f64, 6>,
-        torque: &Vector3<f64>,
-    ) -> Result<SVector<f64, 6>, PlantError> {
-        let theta = y.fixed_rows::<3>(0).into_owned();
-        let theta_dot = y.fixed_rows::<3>(3).into_owned();
-        let acc = self.acceleration(&theta, &theta_dot, torque)?;
-        let mut d = SVector::<f64, 6>::zeros();
-        d.fixed_rows_mut::<3>(0).copy_from(&theta_dot);
-        d.fixed_rows_mut::<3>(3).copy_from(&acc);
-        Ok(d)
-    }
-
-    /// Total mechanical energy ½θ̇ᵀMθ̇ + U(θ), J.
-    pub fn energy(&self, theta: &Vector3<f64>, theta_dot: &Vector3<f64>) -> f64 {
-        let trig = JointTrig::new(theta);
-        dynamics::kinetic_energy(&self.params, &trig, theta_dot)
-            + dynamics::potential_energy(&self.geometry, &self.params, &trig)
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::ode::rk4_interval;
 
     #[test]
     fn paper_parameters_resolve_and_are_positive_definite() {
@@ -241,24 +183,5 @@ mod tests {
         let mut d = ArmParams::paper();
         d.beta = Some([0.01, 0.01, 0.01]);
         assert!(d.resolve().is_err_and(|e| e.contains("positive definite")));
-    }
-
-    #[test]
-    fn frictionless_unforced_plant_conserves_energy_with_rk4_order() {
-        // If M, C and G were inconsistent, the energy drift would not vanish as h → 0.
-        let (geometry, mut params) = ArmParams::paper().resolve().unwrap_or_else(|e| panic!("{e}"));
-        params.friction = [0.0; 3];
-        let plant = Plant { geometry, params };
-        let y0 = SVector::<f64, 6>::from([0.1, 0.5, 1.5, 0.3, -0.2, 0.5]);
-        let energy =
-            |y: &SVector<f64, 6>| plant.energy(&y.fixed_rows::<3>(0).into(), &y.fixed_rows::<3>(3).into());
-        let drift = |n: usize| {
-            let mut f = |_t: f64, s: &SVector<f64, 6>| plant.derivative(s, &Vector3::zeros());
-            let y = rk4_interval(&mut f, 0.0, &y0, 2.0, n).unwrap_or_else(|_| panic!("plant failed"));
-            (energy(&y) - energy(&y0)).abs()
-        };
-        let (d1, d2) = (drift(10_000), drift(20_000));
-        assert!(d1 < 1e-4 * energy(&y0), "drift {d1}");
-        assert!(d1 / d2 > 12.0, "drift must fall like h⁴: {d1} → {d2}");
     }
 }

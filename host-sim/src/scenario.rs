@@ -6,8 +6,9 @@
 //! changes replaces the base table whole.
 
 use crate::faults::FaultSpec;
-use crate::plant::{ArmParams, Plant};
+use crate::plant::ArmParams;
 use controller_core::model::dynamics::CoriolisForm;
+use controller_core::plant::Plant;
 use controller_core::{
     AdaptationConfig, AnySubTask, AnyTrajectory, ArmGeometry, Circle, ControllerConfig, DynamicParameters,
     Gains, Joint, JointLimitBand, JointTarget, ModelKnowledge, NullSpaceLaw, ParameterBounds,
@@ -460,7 +461,7 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
 #[derive(Debug, Clone)]
 pub struct Built {
     /// The true arm.
-    pub plant: Plant,
+    pub plant: Plant<f64>,
     /// The controller's configuration (sample period = servo period in sampled mode).
     pub config: ControllerConfig<f64>,
     /// The sub-task handed to the controller.
@@ -639,7 +640,7 @@ impl Scenario {
     /// The plant, controller configuration, sub-task and trajectory of this scenario.
     pub fn build(&self) -> Result<Built, FieldError> {
         let (geometry, params) = self.plant.resolve().map_err(|m| ("plant".to_string(), m))?;
-        let plant = Plant { geometry, params };
+        let plant = Plant::new(geometry, params);
         let c = &self.controller;
         let mut config = ControllerConfig::<f64>::paper_adaptive(self.sample_period());
         config.geometry = ArmGeometry {

@@ -1,13 +1,12 @@
 //! Closed-loop simulation: controller-core against the true plant, in continuous time or
 //! sampled data.
 
-use crate::faults::{with_tip_payload, Injector};
-use crate::ode::{rk4_interval, Dopri5, OdeError, OdeStats};
-use crate::plant::{Plant, PlantError};
+use crate::faults::Injector;
+use crate::ode::{Dopri5, OdeError, OdeStats};
 use crate::scenario::{Built, NoiseSpec, Scenario, SimulationSpec};
 use controller_core::model::dynamics;
-use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
+use controller_core::plant::{Plant, PlantError};
 use controller_core::subtask::SubTask;
 use controller_core::{
     AnySubTask, Controller, ModelKnowledge, NullSpaceLaw, ParameterVector, StepError, Trajectory,
@@ -48,6 +47,10 @@ pub struct Sample {
     /// θ as the controller last measured it (noise, quantisation, faults); the true θ in
     /// continuous time. Not in the CSV.
     pub theta_measured: [f64; 3],
+    /// The wall's force on the tip, N (zero without contact). Not in the CSV.
+    pub contact_force: [f64; 2],
+    /// How deep the tip is in the wall, m. Not in the CSV.
+    pub penetration: f64,
 }
 
 /// How the run ended.
@@ -118,7 +121,7 @@ type Ctrl = Controller<f64, AnySubTask<f64>>;
 struct Recorder<'a> {
     built: &'a Built,
     /// The true arm now (changes at a payload step).
-    plant: Plant,
+    plant: Plant<f64>,
     controller: &'a Ctrl,
     gamma: Option<ParameterVector<f64>>,
     true_phi: ParameterVector<f64>,
@@ -139,12 +142,12 @@ impl Recorder<'_> {
         phi: &ParameterVector<f64>,
     ) -> f64 {
         let desired = self.built.trajectory.sample(t);
-        let trig = JointTrig::new(theta);
-        let kin = Kinematics::new(&self.plant.geometry, &trig, dtheta);
-        let e = desired.position - kin.position;
+        let report = self.plant.report(t, theta, dtheta, tau);
+        let e = desired.position - report.tip_position;
         if !self.keep {
             return e.norm();
         }
+        let trig = JointTrig::new(theta);
         let ys = self
             .built
             .monitored_subtask
@@ -173,7 +176,7 @@ impl Recorder<'_> {
             t,
             theta: (*theta).into(),
             dtheta: (*dtheta).into(),
-            x: kin.position.into(),
+            x: report.tip_position.into(),
             xd: desired.position.into(),
             e: e.into(),
             ys,
@@ -183,6 +186,8 @@ impl Recorder<'_> {
             lyapunov_tracking: v1,
             r: r.into(),
             theta_measured: (*theta_measured).into(),
+            contact_force: report.contact.force.into(),
+            penetration: report.contact.penetration,
         });
         e.norm()
     }
@@ -271,7 +276,7 @@ fn run_continuous(
     atol: f64,
     options: RunOptions,
 ) -> RunResult {
-    let plant: Plant = built.plant;
+    let plant = built.plant;
     let mut evaluations = 0u64;
     let (freeze, bounds) = match &built.config.model {
         ModelKnowledge::Adaptive(a) => (a.freeze_when_saturated, a.bounds.as_ref()),
@@ -311,7 +316,7 @@ fn run_continuous(
         evaluations += 1;
         let (tau, rate) = torque_at(t, y)?;
         let (theta, dtheta, _) = split(y);
-        let acc = plant.acceleration(&theta, &dtheta, &tau)?;
+        let acc = plant.acceleration(t, &theta, &dtheta, &tau)?;
         let mut d = SVector::<f64, 18>::zeros();
         d.fixed_rows_mut::<3>(0).copy_from(&dtheta);
         d.fixed_rows_mut::<3>(3).copy_from(&acc);
@@ -458,10 +463,9 @@ fn run_sampled(
     let mut steps = 0u64;
     let mut tau = Vector3::zeros();
     let out_time = |j: u64| grid_time(j, dt_out);
-    let integrate = |plant: &Plant, y: &SVector<f64, 6>, t0: f64, t1: f64, tau: &Vector3<f64>| {
-        let n = ((t1 - t0) / max_substep - 1e-9).ceil().max(1.0) as usize;
-        let mut f = |_t: f64, s: &SVector<f64, 6>| plant.derivative(s, tau);
-        rk4_interval(&mut f, t0, y, t1, n)
+    let integrate = |plant: &Plant<f64>, y: &SVector<f64, 6>, t0: f64, t1: f64, tau: &Vector3<f64>| {
+        let n = ((t1 - t0) / max_substep - 1e-9).ceil().max(1.0) as u32;
+        plant.advance(t0, y, t1 - t0, n, |_| *tau)
     };
     'ticks: for k in 0..=n_ticks {
         let t_k = grid_time(k, ts);
@@ -474,7 +478,7 @@ fn run_sampled(
             measured = mt;
             if faults.payload_now {
                 if let Some(mass) = injector.payload_mass() {
-                    plant.params = with_tip_payload(&plant.params, plant.geometry.link_lengths, mass);
+                    plant.add_tip_payload(mass);
                     recorder.plant = plant;
                     recorder.true_phi = plant.params.to_vector();
                 }

@@ -5,7 +5,7 @@
 
 use super::error::PlantError;
 use super::force_pulse::ForcePulse;
-use super::integrator::rk4_interval;
+use super::integrator::rk4_step;
 use super::payload::with_tip_payload;
 use super::state::{angles, joint_state, velocities, JointState};
 use super::torque_loss::TorqueLoss;
@@ -164,7 +164,13 @@ impl<T: Real> Plant<T> {
         torque: impl Fn(&JointState<T>) -> Vector3<T>,
     ) -> Result<JointState<T>, PlantError> {
         let mut f = |t: T, y: &JointState<T>| self.derivative(t, y, &torque(y));
-        let next = rk4_interval(&mut f, t, y, t + dt, substeps)?;
+        // h from dt itself: t + dt − t is not dt in f32 once t is large.
+        let n = substeps.max(1);
+        let h = dt / T::lit(f64::from(n));
+        let mut next = *y;
+        for i in 0..n {
+            next = rk4_step(&mut f, t + T::lit(f64::from(i)) * h, &next, h)?;
+        }
         if next.iter().all(|v| v.finite()) {
             Ok(next)
         } else {
