@@ -36,7 +36,8 @@ pub const fn read_command(address: u16) -> u16 {
     with_even_parity(READ_BIT | (address & DATA_MASK))
 }
 
-/// An answer frame carrying `data` (for simulated sensors and tests).
+/// An answer frame carrying `data` (for simulated sensors and tests: feature `sim`).
+#[cfg(any(test, feature = "sim"))]
 pub const fn answer_frame(data: u16, error_flag: bool) -> u16 {
     let flag = if error_flag { ERROR_FLAG } else { 0 };
     with_even_parity(flag | (data & DATA_MASK))

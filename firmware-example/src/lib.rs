@@ -9,7 +9,7 @@
 //! | [`fault`] | latched fault codes and refusal reasons |
 //! | [`timing`] | last/max step duration (ODrive-style task timer) |
 //! | [`board`] | the example rig's numbers |
-//! | [`sim`] | plant model and fake encoder/PWM/pins for HIL on the host and on QEMU |
+//! | `sim` | test doubles (feature `sim`): the simulated rig and fake encoder/PWM/pins for HIL on the host and on QEMU |
 //!
 //! See `PORTING.md` for putting it on a board.
 #![cfg_attr(not(test), no_std)]
@@ -30,6 +30,7 @@ pub mod board;
 pub mod fault;
 pub mod motor;
 pub mod servo;
+#[cfg(feature = "sim")]
 pub mod sim;
 pub mod timing;
 pub mod velocity;

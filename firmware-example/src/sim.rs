@@ -1,116 +1,18 @@
-//! A simulated rig: the arm's rigid-body model as the plant, and fake AS5047P encoders,
-//! PWM outputs and pins that the real servo-loop code drives. Used by the host
-//! hardware-in-the-loop test (plant in f64) and by the QEMU binary (plant in f32 on the
-//! target). Nothing here is needed on a real board.
+//! A simulated rig: the arm (`controller_core::plant`, the one plant host-sim and the tests
+//! run) and fake AS5047P encoders, PWM outputs and pins that the real servo-loop code drives.
+//! Used by the host hardware-in-the-loop tests (plant in f64), the QEMU binary (plant in f32
+//! on the target) and the bench firmware. Test doubles only: behind the `sim` feature, so a
+//! board build does not compile them.
 
 use crate::as5047::{answer_frame, with_even_parity, ANGLECOM, COUNTS_PER_TURN, ERRFL};
 use crate::motor::{Motor, MotorConfig};
-use controller_core::model::dynamics::forward_dynamics;
-use controller_core::model::trig::JointTrig;
-use controller_core::{ArmGeometry, DynamicParameters, Real};
+use controller_core::plant::{angles, joint_state, velocities, JointState, Plant};
+use controller_core::Real;
 use core::convert::Infallible;
 use embedded_hal::digital::{ErrorType as PinErrorType, OutputPin};
 use embedded_hal::pwm::{ErrorType as PwmErrorType, SetDutyCycle};
 use embedded_hal::spi::{self, ErrorType as SpiErrorType, Operation, SpiDevice};
 use nalgebra::Vector3;
-
-/// The arm: θ, θ̇ integrated by classical Runge–Kutta under a torque that may depend on
-/// the state (a motor's back-EMF does).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Plant<T: Real> {
-    /// Link lengths and g.
-    pub geometry: ArmGeometry<T>,
-    /// The true dynamic parameters.
-    pub params: DynamicParameters<T>,
-    /// θ, rad.
-    pub theta: Vector3<T>,
-    /// θ̇, rad/s.
-    pub theta_dot: Vector3<T>,
-}
-
-impl<T: Real> Plant<T> {
-    /// The paper's arm at rest at `theta`.
-    pub fn paper(theta: Vector3<T>) -> Self {
-        Self {
-            geometry: ArmGeometry::paper(),
-            params: DynamicParameters::paper(),
-            theta,
-            theta_dot: Vector3::zeros(),
-        }
-    }
-
-    /// Adds a point mass `mass` (kg) at the tip of link 3 (a payload picked up): link 3's
-    /// mass, first and second moments about joint 3 grow by m, m·l₃, m·l₃², so the lumps
-    /// that contain them grow linearly (the map of `PhysicalParameters::to_lumped`):
-    /// β₁ += m(l₁²+l₂²+l₃²), β₂ += m(l₂²+l₃²), β₃ += m l₃², p₁ += m l₁l₂, p₂ += m l₁l₃,
-    /// p₃ += m l₂l₃, a₁ += m l₁, a₂ += m l₂, a₃ += m l₃.
-    pub fn add_tip_mass(&mut self, mass: T) {
-        let [l1, l2, l3] = self.geometry.link_lengths;
-        let p = &mut self.params;
-        let [b1, b2, b3] = &mut p.beta;
-        *b1 += mass * (l1 * l1 + l2 * l2 + l3 * l3);
-        *b2 += mass * (l2 * l2 + l3 * l3);
-        *b3 += mass * l3 * l3;
-        let [p1, p2, p3] = &mut p.p;
-        *p1 += mass * l1 * l2;
-        *p2 += mass * l1 * l3;
-        *p3 += mass * l2 * l3;
-        let [a1, a2, a3] = &mut p.gravity_moment;
-        *a1 += mass * l1;
-        *a2 += mass * l2;
-        *a3 += mass * l3;
-    }
-
-    fn accel(&self, theta: &Vector3<T>, theta_dot: &Vector3<T>, torque: &Vector3<T>) -> Option<Vector3<T>> {
-        let trig = JointTrig::new(theta);
-        forward_dynamics(&self.geometry, &self.params, &trig, theta_dot, torque)
-    }
-
-    fn rk4(
-        &self,
-        q: &Vector3<T>,
-        v: &Vector3<T>,
-        h: T,
-        torque: &impl Fn(&Vector3<T>) -> Vector3<T>,
-    ) -> Option<(Vector3<T>, Vector3<T>)> {
-        let half = h * T::lit(0.5);
-        let two = T::lit(2.0);
-        let f = |q: &Vector3<T>, v: &Vector3<T>| self.accel(q, v, &torque(v));
-        let a1 = f(q, v)?;
-        let (q2, v2) = (q + v * half, v + a1 * half);
-        let a2 = f(&q2, &v2)?;
-        let (q3, v3) = (q + v2 * half, v + a2 * half);
-        let a3 = f(&q3, &v3)?;
-        let (q4, v4) = (q + v3 * h, v + a3 * h);
-        let a4 = f(&q4, &v4)?;
-        let sixth = h / T::lit(6.0);
-        Some((
-            q + (v + v2 * two + v3 * two + v4) * sixth,
-            v + (a1 + a2 * two + a3 * two + a4) * sixth,
-        ))
-    }
-
-    /// Advances by `dt` in `substeps` RK4 steps with τ = `torque(θ̇)`; `false` (state
-    /// unchanged) if the model failed or went non-finite.
-    pub fn advance(&mut self, dt: T, substeps: u32, torque: impl Fn(&Vector3<T>) -> Vector3<T>) -> bool {
-        let n = substeps.max(1);
-        let h = dt / T::lit(f64::from(n));
-        let (mut q, mut v) = (self.theta, self.theta_dot);
-        for _ in 0..n {
-            match self.rk4(&q, &v, h, &torque) {
-                Some((q1, v1)) => (q, v) = (q1, v1),
-                None => return false,
-            }
-        }
-        if q.iter().chain(v.iter()).all(|x| x.finite()) {
-            self.theta = q;
-            self.theta_dot = v;
-            true
-        } else {
-            false
-        }
-    }
-}
 
 /// The error of the fake SPI bus (injected on purpose).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -389,11 +291,16 @@ pub fn sim_motors(config: MotorConfig, pwm_max: u16) -> SimMotors {
 }
 
 /// The physical world between two servo ticks, for a servo loop over the simulated
-/// hardware: the plant and where each encoder's magnet sits relative to the joint.
+/// hardware: the plant, its state and clock, and where each encoder's magnet sits relative to
+/// the joint.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Rig<T: Real> {
-    /// The arm.
+    /// The arm and the faults of its world.
     pub plant: Plant<T>,
+    /// [θ, θ̇] now.
+    pub state: JointState<T>,
+    /// Servo periods simulated so far (the world's time is `ticks` · dt).
+    pub ticks: u32,
     /// Shaft angle at joint angle 0, per encoder, rad (unknown to the firmware).
     pub shaft_offsets: [f32; 3],
     /// RK4 steps per servo period.
@@ -401,9 +308,30 @@ pub struct Rig<T: Real> {
 }
 
 impl<T: Real> Rig<T> {
+    /// `plant` at rest at `theta`, at time 0.
+    pub fn at_rest(plant: Plant<T>, theta: Vector3<T>, shaft_offsets: [f32; 3], substeps: u32) -> Self {
+        Self {
+            plant,
+            state: joint_state(&theta, &Vector3::zeros()),
+            ticks: 0,
+            shaft_offsets,
+            substeps,
+        }
+    }
+
+    /// θ now, rad.
+    pub fn theta(&self) -> Vector3<T> {
+        angles(&self.state)
+    }
+
+    /// θ̇ now, rad/s.
+    pub fn theta_dot(&self) -> Vector3<T> {
+        velocities(&self.state)
+    }
+
     /// Writes the shaft angles of the current joint angles into the fake encoders.
     pub fn sense(&self, encoders: &mut SimEncoders) {
-        let q = &self.plant.theta;
+        let q = self.theta();
         let shaft = |j: usize, e: &crate::As5047<SimEncoder>| {
             let c = e.config();
             let joint = q.get(j).copied().unwrap_or_else(T::zero);
@@ -418,8 +346,9 @@ impl<T: Real> Rig<T> {
         encoders.2.spi_mut().set_shaft_angle(c);
     }
 
-    /// Advances the plant by `dt` under the voltages the drives apply now (held over the
-    /// period, as PWM holds them); `false` if the model failed.
+    /// Advances the world by `dt` under the voltages the drives apply now (held over the
+    /// period, as PWM holds them; the torque follows θ̇ through the back-EMF); `false` (state
+    /// unchanged) if the plant refused.
     pub fn actuate(&mut self, motors: &mut SimMotors, dt: T) -> bool {
         let volts = [
             bridge_voltage(&mut motors.0),
@@ -430,55 +359,22 @@ impl<T: Real> Rig<T> {
         let cfg = [*motors.0.config(), *motors.1.config(), *motors.2.config()];
         let [c0, c1, c2] = &cfg;
         let [v0, v1, v2] = volts;
-        self.plant.advance(dt, self.substeps, |w| {
+        let t = T::lit(f64::from(self.ticks)) * dt;
+        self.ticks = self.ticks.wrapping_add(1);
+        let next = self.plant.advance(t, &self.state, dt, self.substeps, |y| {
+            let w = velocities(y);
             Vector3::new(
                 joint_torque(c0, v0, w.x),
                 joint_torque(c1, v1, w.y),
                 joint_torque(c2, v2, w.z),
             )
-        })
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use controller_core::PhysicalParameters;
-
-    #[test]
-    fn a_tip_mass_changes_the_lumps_as_the_physical_map_says() {
-        // The paper's masses with mid-point centres of mass and slender-rod inertias.
-        let l = [0.4, 0.36, 0.30];
-        let m = [3.6, 2.6, 2.0];
-        let body = PhysicalParameters::<f64> {
-            mass: m,
-            com_distance: l.map(|x| x / 2.0),
-            com_inertia: [0, 1, 2].map(|i| m[i] * l[i] * l[i] / 12.0),
-            length: l,
-            gravity: 9.81,
-        };
-        // The payload merged into link 3: new mass, centre of mass and inertia about it.
-        let payload = 1.5;
-        let mut with = body;
-        let m3 = m[2] + payload;
-        let c3 = (m[2] * body.com_distance[2] + payload * l[2]) / m3;
-        with.mass[2] = m3;
-        with.com_distance[2] = c3;
-        with.com_inertia[2] =
-            body.com_inertia[2] + m[2] * (body.com_distance[2] - c3).powi(2) + payload * (l[2] - c3).powi(2);
-        let friction = [5.3, 2.4, 1.1];
-        let (geometry, params) = body.to_lumped(friction);
-        let (_, expected) = with.to_lumped(friction);
-        let mut plant = Plant {
-            geometry,
-            params,
-            theta: Vector3::zeros(),
-            theta_dot: Vector3::zeros(),
-        };
-        plant.add_tip_mass(payload);
-        let got = plant.params.to_vector();
-        let want = expected.to_vector();
-        assert!((got - want).amax() < 1e-12, "{got:?} vs {want:?}");
-        assert!((got - params.to_vector()).amax() > 0.1);
+        });
+        match next {
+            Ok(y) => {
+                self.state = y;
+                true
+            }
+            Err(_) => false,
+        }
     }
 }

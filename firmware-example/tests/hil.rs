@@ -4,10 +4,11 @@
 
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
+use controller_core::plant::Plant;
 use controller_core::stability::ActuationDelay;
 use controller_core::{AnySubTask, ArmGeometry, Circle, Joint, JointTarget, Trajectory};
 use firmware_example::board;
-use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig, SimEncoders, SimMotors};
+use firmware_example::sim::{sim_encoders, sim_motors, Rig, SimEncoders, SimMotors};
 use firmware_example::{ServoLoop, State};
 use nalgebra::Vector3;
 
@@ -42,11 +43,12 @@ fn setup_with(
     pwm_max: u16,
 ) -> (Servo, Rig<f64>) {
     let home = board::HOME;
-    let rig = Rig {
-        plant: Plant::<f64>::paper(Vector3::from(home.map(f64::from))),
-        shaft_offsets: [0.7, -2.1, 3.0],
-        substeps: 1,
-    };
+    let rig = Rig::at_rest(
+        Plant::<f64>::paper(),
+        Vector3::from(home.map(f64::from)),
+        [0.7, -2.1, 3.0],
+        1,
+    );
     let subtask = AnySubTask::JointTarget(JointTarget {
         joint: Joint::Second,
         target: 1.0,
@@ -89,13 +91,13 @@ fn run(servo: &mut Servo, rig: &mut Rig<f64>, seconds: f64, mut each: impl FnMut
         rig.sense(servo.encoders_mut());
         let t = f64::from(k + 1) * dt;
         if t >= 10.0 {
-            let trig = JointTrig::new(&rig.plant.theta);
+            let trig = JointTrig::new(&rig.theta());
             let x = Kinematics::new(&geometry, &trig, &Vector3::zeros()).position;
             let e = (circle.sample(t).position - x).norm();
             out.max_error_10_20 = out.max_error_10_20.max(e);
-            out.max_subtask_10_20 = out.max_subtask_10_20.max((rig.plant.theta.y - 1.0).abs());
+            out.max_subtask_10_20 = out.max_subtask_10_20.max((rig.theta().y - 1.0).abs());
             if let Ok(r) = report {
-                let est = (r.theta.map(f64::from) - rig.plant.theta).amax() as f32;
+                let est = (r.theta.map(f64::from) - rig.theta()).amax() as f32;
                 out.max_estimate_error_10_20 = out.max_estimate_error_10_20.max(est);
             }
         }

@@ -6,10 +6,11 @@
 
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
+use controller_core::plant::Plant;
 use controller_core::stability::ActuationDelay;
 use controller_core::{AnySubTask, ArmGeometry, Circle, Joint, JointTarget, Trajectory};
 use firmware_example::board;
-use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig, SimEncoder, SimEncoders, SimMotors};
+use firmware_example::sim::{sim_encoders, sim_motors, Rig, SimEncoder, SimEncoders, SimMotors};
 use firmware_example::{Fault, ServoConfig, ServoLoop, State};
 use nalgebra::Vector3;
 
@@ -52,11 +53,12 @@ fn subtask() -> AnySubTask<f32> {
 
 /// The board's loop at 10 kHz; `noise` counts of encoder noise (±, uniform) on every joint.
 fn hil(config: ServoConfig, noise: u16) -> Hil {
-    let rig = Rig {
-        plant: Plant::<f64>::paper(Vector3::from(board::HOME.map(f64::from))),
-        shaft_offsets: [0.7, -2.1, 3.0],
-        substeps: 1,
-    };
+    let rig = Rig::at_rest(
+        Plant::<f64>::paper(),
+        Vector3::from(board::HOME.map(f64::from)),
+        [0.7, -2.1, 3.0],
+        1,
+    );
     let mut encoders = sim_encoders(board::encoder());
     *encoders.0.spi_mut() = SimEncoder::new().with_noise(noise, 1);
     *encoders.1.spi_mut() = SimEncoder::new().with_noise(noise, 2);
@@ -93,7 +95,7 @@ fn outputs_safe(servo: &mut Servo) -> bool {
 
 /// True x and |x_d − x| at time `t`.
 fn true_error(rig: &Rig<f64>, t: f64) -> ([f64; 2], f64) {
-    let trig = JointTrig::new(&rig.plant.theta);
+    let trig = JointTrig::new(&rig.theta());
     let x = Kinematics::new(&ArmGeometry::<f64>::paper(), &trig, &Vector3::zeros()).position;
     ([x.x, x.y], (Circle::<f64>::paper().sample(t).position - x).norm())
 }
@@ -342,7 +344,7 @@ fn a_payload_step_at_25_s_stays_within_5_mm_and_is_back_within_1_mm_in_2_5_s() {
     let mut h = hil(config(), 0);
     h.run(35.0, |k, h| {
         if k == 250_000 {
-            h.rig.plant.add_tip_mass(1.0);
+            h.rig.plant.add_tip_payload(1.0);
         }
     });
     let peak = h.max_error(25.0, 35.0);

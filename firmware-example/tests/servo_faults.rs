@@ -2,10 +2,11 @@
 //! are held, N in a row latch a fault, deadline and controller errors latch, outputs go safe,
 //! faults are read and cleared, and arming is refused when the rate is too slow.
 
+use controller_core::plant::Plant;
 use controller_core::stability::{ActuationDelay, JointRange};
 use controller_core::{AnySubTask, Circle, DesiredSample, Input, Joint, JointTarget, StepError, Trajectory};
 use firmware_example::board;
-use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig, SimEncoders, SimMotors};
+use firmware_example::sim::{sim_encoders, sim_motors, Rig, SimEncoders, SimMotors};
 use firmware_example::{
     ArmError, Fault, Inactive, SampleError, ServoConfig, ServoLoop, SpiFault, StallCheck, State,
 };
@@ -14,11 +15,12 @@ use nalgebra::{Vector2, Vector3};
 type Servo<R> = ServoLoop<SimEncoders, SimMotors, AnySubTask<f32>, R>;
 
 fn rig() -> Rig<f64> {
-    Rig {
-        plant: Plant::<f64>::paper(Vector3::from(board::HOME.map(f64::from))),
-        shaft_offsets: [0.1, 0.2, 0.3],
-        substeps: 1,
-    }
+    Rig::at_rest(
+        Plant::<f64>::paper(),
+        Vector3::from(board::HOME.map(f64::from)),
+        [0.1, 0.2, 0.3],
+        1,
+    )
 }
 
 /// The servo loop on simulated encoders and motors, with the paper's sub-task θ₂ → 1.

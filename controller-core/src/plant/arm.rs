@@ -167,9 +167,10 @@ impl<T: Real> Plant<T> {
         // h from dt itself: t + dt − t is not dt in f32 once t is large.
         let n = substeps.max(1);
         let h = dt / T::lit(f64::from(n));
-        let mut next = *y;
-        for i in 0..n {
-            next = rk4_step(&mut f, t + T::lit(f64::from(i)) * h, &next, h)?;
+        let (mut next, mut time) = (*y, t);
+        for _ in 0..n {
+            next = rk4_step(&mut f, time, &next, h)?;
+            time += h;
         }
         if next.iter().all(|v| v.finite()) {
             Ok(next)

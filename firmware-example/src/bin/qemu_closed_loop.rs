@@ -10,6 +10,7 @@
 
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
+use controller_core::plant::Plant;
 use controller_core::stability::ActuationDelay;
 use controller_core::{AnySubTask, ArmGeometry, Circle, Joint, JointTarget, Trajectory};
 use core::cell::{Cell, RefCell};
@@ -19,7 +20,7 @@ use cortex_m_rt::{entry, exception};
 use cortex_m_semihosting::debug::{self, EXIT_FAILURE, EXIT_SUCCESS};
 use defmt_semihosting as _;
 use firmware_example::board;
-use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig, SimEncoders, SimMotors};
+use firmware_example::sim::{sim_encoders, sim_motors, Rig, SimEncoders, SimMotors};
 use firmware_example::ServoLoop;
 use nalgebra::Vector3;
 
@@ -105,11 +106,7 @@ fn main() -> ! {
     };
     timer0_start();
     let home = board::HOME;
-    let rig = Rig {
-        plant: Plant::<f32>::paper(Vector3::from(home)),
-        shaft_offsets: [0.7, -2.1, 3.0],
-        substeps: 1,
-    };
+    let rig = Rig::at_rest(Plant::<f32>::paper(), Vector3::from(home), [0.7, -2.1, 3.0], 1);
     let subtask = AnySubTask::JointTarget(JointTarget {
         joint: Joint::Second,
         target: 1.0,
@@ -244,15 +241,13 @@ fn SysTick() {
         let t = app.servo.time();
         let _ = app.servo.tick_timed(now);
         // Judge the true arm, not what the encoders say.
-        let trig = JointTrig::new(&app.rig.plant.theta);
+        let trig = JointTrig::new(&app.rig.theta());
         let x = Kinematics::new(&ArmGeometry::paper(), &trig, &Vector3::zeros()).position;
         let e = (Circle::<f32>::paper().sample(t).position - x).norm();
         p.error_now = e;
         if t >= SETTLE_S {
             p.max_error_after_settle = p.max_error_after_settle.max(e);
-            p.max_subtask_after_settle = p
-                .max_subtask_after_settle
-                .max((app.rig.plant.theta.y - 1.0).abs());
+            p.max_subtask_after_settle = p.max_subtask_after_settle.max((app.rig.theta().y - 1.0).abs());
         }
         p.ticks += 1;
         if p.ticks >= DURATION_S * RATE_HZ {
