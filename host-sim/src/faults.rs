@@ -1,17 +1,25 @@
-//! Fault injection for the sampled-data loop (issue 6 §3): a payload step on the true arm,
-//! dropped, corrupt and stuck encoder samples, and missed deadlines.
+//! Fault injection for the sampled-data loop: on the true arm a payload step, a wall the tip
+//! may hit, a push on the tip and a drive losing torque; on the measurement dropped, corrupt
+//! and stuck encoder samples; and missed deadlines.
 //!
-//! host-sim has no fault latch (that is the firmware's job), so each fault is modelled at the
-//! level of one servo tick: what the controller is handed, or whether it runs at all.
+//! host-sim has no fault latch (that is the firmware's job). The faults of the world are the
+//! plant's (`controller_core::plant`) and act continuously, inside the RK4 sub-steps; the
+//! others are modelled at the level of one servo tick: what the controller is handed, or
+//! whether it runs at all.
 //!
-//! | fault | what happens at tick k |
+//! | fault | what happens |
 //! |---|---|
+//! | `collision` | from `time` on, a wall through `point` with unit `normal` (out of the wall into free space) pushes the tip with max(0, k·d + c·ḋ) along the normal, d the penetration (`stiffness` k, `damping` c); the force acts on the joints as Jᵀ F |
+//! | `external_force` | during [`time`, `time` + `duration`) the force `force` (N) acts on the tip (as Jᵀ F) |
+//! | `torque_loss` | from `time` on, joint `joint`'s drive delivers `fraction` of the commanded torque |
 //! | `payload_step` | from the first tick at or after `time`, the *plant* carries an extra point mass at the tip of link 3 (`controller_core::plant::with_tip_payload`); the controller is not told |
 //! | `dropped_samples` | the controller is handed the previous tick's measurement (θ and θ̇ of all joints), as the firmware holds the last good frame |
 //! | `corrupt_samples` | `offset` rad is added to one joint's measured θ for one tick (θ̇ untouched: the simulator measures it directly) |
 //! | `stuck_encoder` | from `from` on, one joint's measured θ stays at its last value and its measured θ̇ is 0 (what differentiating a frozen angle gives) |
 //! | `missed_deadlines` | `Controller::step` does not run: the previous τ is held for one more period and φ̂ is not updated |
 
+use controller_core::plant::{self, ForcePulse, PlantFaults, Wall};
+use controller_core::Joint;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -34,7 +42,59 @@ pub struct FaultSpec {
     /// Ticks on which the controller misses its deadline (τ held, φ̂ not updated).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub missed_deadlines: Option<TickSet>,
+    /// A stiff wall the tip may hit.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub collision: Option<Collision>,
+    /// A force pulse at the tip.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub external_force: Option<ExternalForce>,
+    /// One joint's drive delivers only part of the commanded torque.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub torque_loss: Option<TorqueLoss>,
 }
+
+/// A wall: the half-plane behind the line through `point` with unit `normal`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Collision {
+    /// The wall exists from this time on, s.
+    pub time: f64,
+    /// A point on the wall, m.
+    pub point: [f64; 2],
+    /// Unit normal pointing out of the wall into free space.
+    pub normal: [f64; 2],
+    /// N/m.
+    pub stiffness: f64,
+    /// N·s/m.
+    pub damping: f64,
+}
+
+/// A force on the tip over a time window.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExternalForce {
+    /// Start, s.
+    pub time: f64,
+    /// s.
+    pub duration: f64,
+    /// N, [X, Z].
+    pub force: [f64; 2],
+}
+
+/// A drive that delivers only part of its torque.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TorqueLoss {
+    /// 1, 2 or 3.
+    pub joint: u8,
+    /// From when, s.
+    pub time: f64,
+    /// Delivered / commanded, 0..=1.
+    pub fraction: f64,
+}
+
+/// How far from 1 the length of `collision.normal` may be (it is normalised).
+const NORMAL_TOLERANCE: f64 = 1e-3;
 
 /// A point mass added to the tip of link 3.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -151,7 +211,107 @@ impl FaultSpec {
             time(s.from, "stuck_encoder.from")?;
             joint(s.joint, "stuck_encoder.joint")?;
         }
+        let finite2 = |v: [f64; 2], field: &str, what: &str| {
+            if v.iter().all(|x| x.is_finite()) {
+                Ok(())
+            } else {
+                Err((format!("faults.{field}"), format!("expected {what}, got {v:?}")))
+            }
+        };
+        let at_least = |v: f64, low: f64, field: &str, what: &str| {
+            if v.is_finite() && v >= low {
+                Ok(())
+            } else {
+                Err((format!("faults.{field}"), format!("expected {what}, got {v}")))
+            }
+        };
+        if let Some(c) = &self.collision {
+            time(c.time, "collision.time")?;
+            finite2(
+                c.point,
+                "collision.point",
+                "a point [X, Z] in m (2 finite numbers)",
+            )?;
+            finite2(c.normal, "collision.normal", "a unit 2-vector [X, Z]")?;
+            let length = c.normal[0].hypot(c.normal[1]);
+            if (length - 1.0).abs() > NORMAL_TOLERANCE {
+                return Err((
+                    "faults.collision.normal".into(),
+                    format!(
+                        "expected a unit 2-vector pointing out of the wall into free space, got length {length}"
+                    ),
+                ));
+            }
+            if !(c.stiffness.is_finite() && c.stiffness > 0.0) {
+                return Err((
+                    "faults.collision.stiffness".into(),
+                    format!("expected a finite stiffness > 0 in N/m, got {}", c.stiffness),
+                ));
+            }
+            at_least(
+                c.damping,
+                0.0,
+                "collision.damping",
+                "a finite damping ≥ 0 in N·s/m",
+            )?;
+        }
+        if let Some(f) = &self.external_force {
+            time(f.time, "external_force.time")?;
+            if !(f.duration.is_finite() && f.duration > 0.0) {
+                return Err((
+                    "faults.external_force.duration".into(),
+                    format!("expected a finite duration > 0 in s, got {}", f.duration),
+                ));
+            }
+            finite2(
+                f.force,
+                "external_force.force",
+                "a force [X, Z] in N (2 finite numbers)",
+            )?;
+        }
+        if let Some(l) = &self.torque_loss {
+            joint(l.joint, "torque_loss.joint")?;
+            time(l.time, "torque_loss.time")?;
+            if !(0.0..=1.0).contains(&l.fraction) {
+                return Err((
+                    "faults.torque_loss.fraction".into(),
+                    format!(
+                        "expected the delivered fraction of the commanded torque, 0..=1, got {}",
+                        l.fraction
+                    ),
+                ));
+            }
+        }
         Ok(())
+    }
+
+    /// The faults that act on the true arm, for `controller_core::plant::Plant::faults`
+    /// (call after [`FaultSpec::validate`]; the wall's normal is normalised).
+    pub fn plant_faults(&self) -> PlantFaults<f64> {
+        PlantFaults {
+            wall: self.collision.map(|c| {
+                let length = c.normal[0].hypot(c.normal[1]);
+                Wall {
+                    time: c.time,
+                    point: c.point,
+                    normal: c.normal.map(|x| x / length),
+                    stiffness: c.stiffness,
+                    damping: c.damping,
+                }
+            }),
+            force_pulse: self.external_force.map(|f| ForcePulse {
+                time: f.time,
+                duration: f.duration,
+                force: f.force,
+            }),
+            torque_loss: self.torque_loss.and_then(|l| {
+                Joint::from_number(l.joint).map(|joint| plant::TorqueLoss {
+                    joint,
+                    time: l.time,
+                    fraction: l.fraction,
+                })
+            }),
+        }
     }
 }
 
@@ -571,5 +731,113 @@ mod tests {
         assert!(fw.0 > -2.0 && fw.1 < 6.0, "{fw:?}");
         assert!(ys(&with) < 5e-3, "{}", ys(&with));
         assert!(fo.0 < -10.0, "no windup without anti-windup? {fo:?}");
+    }
+
+    /// A wall at X = 0.58 m (free space at smaller X) from 12 s: the circle asks for X up to
+    /// 0.6 m, so the controller pushes the tip into it.
+    fn wall(stiffness: f64, damping: f64) -> FaultSpec {
+        FaultSpec {
+            collision: Some(Collision {
+                time: 12.0,
+                point: [0.58, 0.0],
+                normal: [-1.0, 0.0],
+                stiffness,
+                damping,
+            }),
+            ..FaultSpec::default()
+        }
+    }
+
+    #[test]
+    fn a_wall_stops_the_tip_and_pushes_with_stiffness_times_penetration_plus_damping() {
+        // Bound: without the wall the tip passes X = 0.59 m after 12 s (it reaches 0.5999 m);
+        // with a wall of 10⁵ N/m the tip never gets further in than the penetration the
+        // force reports, that penetration stays below 6 mm (the adaptive controller keeps
+        // pressing towards a path 2 cm inside the wall: measured 4.3 mm, 433 N), and the
+        // force is max(0, k d + c ḋ) along the normal at every logged sample (ḋ from J θ̇).
+        let (k, c) = (1.0e5, 50.0);
+        let clean = samples(&scenario(20.0, None));
+        let s = scenario(20.0, Some(wall(k, c)));
+        let built = s.build().unwrap_or_else(|(f, m)| panic!("{f}: {m}"));
+        let hit = samples(&s);
+        let clean_x = clean
+            .iter()
+            .filter(|x| x.t >= 12.0)
+            .map(|x| x.x[0])
+            .fold(f64::MIN, f64::max);
+        let (mut deepest, mut peak, mut law, mut beyond): (f64, f64, f64, f64) = (0.0, 0.0, 0.0, f64::MIN);
+        for x in hit.iter().filter(|x| x.t >= 12.0) {
+            let th = Vector3::from(x.theta);
+            let kin = Kinematics::new(&built.plant.geometry, &JointTrig::new(&th), &Vector3::zeros());
+            let rate = kin.jacobian.row(0).dot(&Vector3::from(x.dtheta).transpose()); // ḋ = −n·ẋ = Ẋ
+            let d = (x.x[0] - 0.58).max(0.0);
+            let want = if d > 0.0 { (k * d + c * rate).max(0.0) } else { 0.0 };
+            law = law.max((x.contact_force[0] + want).abs() + x.contact_force[1].abs());
+            assert!((x.penetration - d).abs() < 1e-15, "{} vs {d}", x.penetration);
+            deepest = deepest.max(d);
+            peak = peak.max(x.contact_force[0].abs());
+            beyond = beyond.max(x.x[0] - 0.58 - x.penetration);
+        }
+        let before = hit
+            .iter()
+            .zip(&clean)
+            .filter(|(a, _)| a.t < 12.0)
+            .all(|(a, b)| a == b);
+        eprintln!(
+            "wall at X = 0.58 m from 12 s (k = {k} N/m, c = {c} N·s/m): clean run reaches X = {clean_x:.4} m; \
+             deepest penetration {:.3} mm, peak contact force {peak:.2} N, largest |F − max(0, kd + cḋ)| {law:.2e} N",
+            deepest * 1e3
+        );
+        assert!(before, "nothing may change before the wall exists");
+        assert!(clean_x > 0.59, "the clean run must pass the wall: {clean_x}");
+        assert!(beyond <= 1e-15, "the tip went {beyond} m past its penetration");
+        assert!(deepest < 6e-3, "penetration {deepest} m");
+        assert!(law < 1e-9, "contact force off the wall's law by {law} N");
+        assert!(peak > 1.0, "peak contact force {peak} N");
+    }
+
+    #[test]
+    fn a_push_on_the_tip_moves_it_and_the_loop_recovers() {
+        // Bound: 20 N down on the tip for 0.1 s at 5 s moves it by more than 1 mm from the
+        // clean run, and the deviation falls below 10 % of its peak within 1.6 s.
+        let faults = FaultSpec {
+            external_force: Some(ExternalForce {
+                time: 5.0,
+                duration: 0.1,
+                force: [0.0, -20.0],
+            }),
+            ..FaultSpec::default()
+        };
+        let (clean, fault, dev, back) = versus_clean(7.0, faults, 5.0);
+        let before = max_deviation(&fault, &clean, 0.0, 4.999);
+        eprintln!(
+            "push 20 N for 0.1 s at 5 s: max deviation {dev:.3e} m, within 10 % of it from {back:.4} s"
+        );
+        assert_eq!(before, 0.0, "nothing may change before the push");
+        assert!(dev > 1e-3, "deviation {dev} m");
+        assert!(back < 6.6, "recovered only at {back} s");
+    }
+
+    #[test]
+    fn a_drive_losing_torque_moves_the_arm_off_the_path() {
+        // Bound: each joint's drive falling to 30 % at 5 s moves the tip by more than 1 mm from
+        // the clean run within 0.5 s; nothing changes before 5 s.
+        for joint in 1..=3 {
+            let faults = FaultSpec {
+                torque_loss: Some(TorqueLoss {
+                    joint,
+                    time: 5.0,
+                    fraction: 0.3,
+                }),
+                ..FaultSpec::default()
+            };
+            let clean = samples(&scenario(5.5, None));
+            let fault = samples(&scenario(5.5, Some(faults)));
+            let before = max_deviation(&fault, &clean, 0.0, 4.999);
+            let dev = max_deviation(&fault, &clean, 5.0, 5.5);
+            eprintln!("joint {joint} at 30 % torque from 5 s: max deviation over 0.5 s {dev:.3e} m");
+            assert_eq!(before, 0.0, "joint {joint}: nothing may change before 5 s");
+            assert!(dev > 1e-3, "joint {joint}: deviation {dev} m");
+        }
     }
 }

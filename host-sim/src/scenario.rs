@@ -640,7 +640,10 @@ impl Scenario {
     /// The plant, controller configuration, sub-task and trajectory of this scenario.
     pub fn build(&self) -> Result<Built, FieldError> {
         let (geometry, params) = self.plant.resolve().map_err(|m| ("plant".to_string(), m))?;
-        let plant = Plant::new(geometry, params);
+        let mut plant = Plant::new(geometry, params);
+        if let Some(f) = &self.faults {
+            plant.faults = f.plant_faults();
+        }
         let c = &self.controller;
         let mut config = ControllerConfig::<f64>::paper_adaptive(self.sample_period());
         config.geometry = ArmGeometry {
@@ -969,6 +972,71 @@ mod tests {
                 ),
                 "controller.parameter_bounds.lower[0]",
             ),
+        ] {
+            let e = expect_err(&text);
+            assert_eq!(e.field, field, "{e}");
+        }
+    }
+
+    #[test]
+    fn wall_push_and_torque_loss_parse_into_the_plant_and_bad_values_are_named() {
+        let sampled = "base = \"paper-set2-sampled-10k\"\n";
+        let s = parse(
+            &format!(
+                "{sampled}[faults.collision]\ntime = 12.0\npoint = [0.58, 0.0]\nnormal = [-0.7071, 0.7071]\n\
+                 stiffness = 1e5\ndamping = 50.0\n[faults.external_force]\ntime = 5.0\nduration = 0.1\n\
+                 force = [0.0, -20.0]\n[faults.torque_loss]\njoint = 2\ntime = 5.0\nfraction = 0.3\n"
+            ),
+            "f.toml",
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let plant = s.build().unwrap_or_else(|(f, m)| panic!("{f}: {m}")).plant;
+        let wall = plant.faults.wall.unwrap_or_else(|| panic!("no wall"));
+        assert!(
+            (wall.normal[0].hypot(wall.normal[1]) - 1.0).abs() < 1e-15,
+            "normalised"
+        );
+        assert_eq!(
+            (wall.point, wall.stiffness, wall.damping, wall.time),
+            ([0.58, 0.0], 1e5, 50.0, 12.0)
+        );
+        let push = plant.faults.force_pulse.unwrap_or_else(|| panic!("no push"));
+        assert_eq!((push.time, push.duration, push.force), (5.0, 0.1, [0.0, -20.0]));
+        let loss = plant
+            .faults
+            .torque_loss
+            .unwrap_or_else(|| panic!("no torque loss"));
+        assert_eq!((loss.joint, loss.time, loss.fraction), (Joint::Second, 5.0, 0.3));
+        let again = parse(&s.to_toml(), "again").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(again, Scenario { base: None, ..s });
+        let wall = "[faults.collision]\ntime = 1.0\npoint = [0.6, 0.0]\nstiffness = 1e4\ndamping = 0.0\n";
+        let push = "[faults.external_force]\ntime = 1.0\n";
+        let loss = "[faults.torque_loss]\n";
+        for (text, field) in [
+            (format!("{sampled}{wall}normal = [1.0, 1.0]\n"), "faults.collision.normal"),
+            (format!("{sampled}{wall}normal = [0.0]\n"), "faults.collision.normal"),
+            (format!("{sampled}{wall}"), "faults.collision"),
+            (
+                format!("{sampled}[faults.collision]\ntime = -1.0\npoint = [0.6, 0.0]\nnormal = [1.0, 0.0]\nstiffness = 1e4\ndamping = 0.0\n"),
+                "faults.collision.time",
+            ),
+            (
+                format!("{sampled}[faults.collision]\ntime = 1.0\npoint = [0.6, 0.0]\nnormal = [1.0, 0.0]\nstiffness = 0.0\ndamping = 0.0\n"),
+                "faults.collision.stiffness",
+            ),
+            (
+                format!("{sampled}[faults.collision]\ntime = 1.0\npoint = [0.6, 0.0]\nnormal = [1.0, 0.0]\nstiffness = 1e4\ndamping = -1.0\n"),
+                "faults.collision.damping",
+            ),
+            (
+                format!("{sampled}[faults.collision]\ntime = 1.0\npoint = [0.6, 0.0]\nnormal = [1.0, 0.0]\nstiffness = 1e4\ndamping = 0.0\nmass = 1.0\n"),
+                "faults.collision.mass",
+            ),
+            (format!("{sampled}{push}duration = 0.0\nforce = [1.0, 0.0]\n"), "faults.external_force.duration"),
+            (format!("{sampled}{push}duration = 0.1\nforce = [1.0, nan]\n"), "faults.external_force.force"),
+            (format!("{sampled}{loss}joint = 4\ntime = 1.0\nfraction = 0.3\n"), "faults.torque_loss.joint"),
+            (format!("{sampled}{loss}joint = 1\ntime = 1.0\nfraction = 1.5\n"), "faults.torque_loss.fraction"),
+            (format!("{sampled}{loss}joint = 1\ntime = inf\nfraction = 0.5\n"), "faults.torque_loss.time"),
         ] {
             let e = expect_err(&text);
             assert_eq!(e.field, field, "{e}");
