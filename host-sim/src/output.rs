@@ -1,6 +1,8 @@
-//! CSV and metrics of a run.
+//! What host-sim writes: a run's CSV and metrics, JSON files, the sweep's CSV, and copies of
+//! figures for the README.
 
 use crate::sim::{Outcome, RunResult, Sample};
+use crate::sweep::SweepRun;
 use serde::Serialize;
 use std::io::Write;
 use std::path::Path;
@@ -80,12 +82,13 @@ pub struct Metrics {
     pub t_end: f64,
     /// e(0) = x_d(0) − x(0), cm.
     pub e_initial_cm: [f64; 2],
-    /// max ‖e‖ over t ∈ [10 s, end], m.
-    pub max_e_after_10s_m: f64,
+    /// max ‖e‖ over t ∈ [10 s, end], m; `None` (JSON null) when the run ended before 10 s:
+    /// an empty window has no error, not a zero one.
+    pub max_e_after_10s_m: Option<f64>,
     /// ‖e(end)‖, m.
     pub e_final_m: f64,
-    /// max |y_s| over t ∈ [10 s, end], rad.
-    pub max_ys_after_10s: f64,
+    /// max |y_s| over t ∈ [10 s, end], rad; `None` (JSON null) when the run ended before 10 s.
+    pub max_ys_after_10s: Option<f64>,
     /// |y_s(end)|, rad.
     pub ys_final: f64,
     /// θ₂(end), rad.
@@ -104,10 +107,10 @@ impl Metrics {
         let s = &run.samples;
         let norm = |e: [f64; 2]| (e[0] * e[0] + e[1] * e[1]).sqrt();
         let late = s.iter().filter(|x| x.t >= 10.0 - 1e-9);
-        let (mut max_e, mut max_ys) = (0.0f64, 0.0f64);
+        let (mut max_e, mut max_ys) = (None::<f64>, None::<f64>);
         for x in late {
-            max_e = max_e.max(norm(x.e));
-            max_ys = max_ys.max(x.ys.abs());
+            max_e = Some(max_e.map_or(norm(x.e), |m| m.max(norm(x.e))));
+            max_ys = Some(max_ys.map_or(x.ys.abs(), |m| m.max(x.ys.abs())));
         }
         let mut peak = [0.0f64; 3];
         for x in s {
@@ -139,16 +142,17 @@ impl Metrics {
             Outcome::Completed => "ok".to_string(),
             Outcome::Failed { t, reason } => format!("FAILED at t = {t:.3} s: {reason}"),
         };
+        let or_na = |v: Option<f64>, unit: &str| v.map_or("n/a".to_string(), |v| format!("{v:.3e}{unit}"));
         format!(
-            "{:<24} e(0) = ({:+.2}, {:+.2}) cm  max|e|[10,end] = {:.3e} m  |e(end)| = {:.3e} m  \
-             max|y_s|[10,end] = {:.3e}  |y_s(end)| = {:.3e}  peak|tau| = ({:.1}, {:.1}, {:.1}) N·m  \
+            "{:<24} e(0) = ({:+.2}, {:+.2}) cm  max|e|[10,end] = {}  |e(end)| = {:.3e} m  \
+             max|y_s|[10,end] = {}  |y_s(end)| = {:.3e}  peak|tau| = ({:.1}, {:.1}, {:.1}) N·m  \
              [{:.2} s wall] {}",
             self.name,
             self.e_initial_cm[0],
             self.e_initial_cm[1],
-            self.max_e_after_10s_m,
+            or_na(self.max_e_after_10s_m, " m"),
             self.e_final_m,
-            self.max_ys_after_10s,
+            or_na(self.max_ys_after_10s, ""),
             self.ys_final,
             self.peak_tau_nm[0],
             self.peak_tau_nm[1],
@@ -157,6 +161,76 @@ impl Metrics {
             status
         )
     }
+}
+
+/// Writes `value` as pretty JSON with a final newline.
+pub fn write_json(path: &Path, value: &impl Serialize) -> Result<(), String> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| e.to_string())?;
+    std::fs::write(path, text + "\n").map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// Copies `<stem>.png` of each stem from `from` into `to` (the README's figure folder).
+pub fn copy_figures(from: &Path, to: &Path, stems: &[impl AsRef<str>]) -> Result<(), String> {
+    std::fs::create_dir_all(to).map_err(|e| format!("{}: {e}", to.display()))?;
+    for stem in stems {
+        let name = format!("{}.png", stem.as_ref());
+        let (a, b) = (from.join(&name), to.join(&name));
+        std::fs::copy(&a, &b).map_err(|e| format!("{} -> {}: {e}", a.display(), b.display()))?;
+    }
+    Ok(())
+}
+
+/// The columns of `sweep.csv`: run index, completed (0/1), the drawn φ and initial state, and
+/// the run's metrics (`n/a` where a window was empty).
+pub fn sweep_columns() -> Vec<String> {
+    let mut header = vec!["run".to_string(), "completed".to_string()];
+    header.extend((1..=12).map(|i| format!("phi{i}")));
+    header.extend(
+        [
+            "theta1_0",
+            "theta2_0",
+            "theta3_0",
+            "dtheta1_0",
+            "dtheta2_0",
+            "dtheta3_0",
+            "e_final",
+            "max_e_after_10s",
+            "ys_final",
+            "max_ys_after_10s",
+            "peak_tau",
+        ]
+        .map(String::from),
+    );
+    header
+}
+
+/// Writes the sweep's runs as CSV, one row per run in the order of [`sweep_columns`].
+pub fn write_sweep_csv(path: &Path, runs: &[SweepRun]) -> Result<(), String> {
+    let io = |e: std::io::Error| format!("{}: {e}", path.display());
+    let mut f = std::io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
+    writeln!(f, "{}", sweep_columns().join(",")).map_err(io)?;
+    let or_na = |v: Option<f64>| v.map_or("n/a".to_string(), |x| x.to_string());
+    for r in runs {
+        let m = &r.metrics;
+        let mut v: Vec<String> = vec![
+            r.index.to_string(),
+            u8::from(m.outcome == Outcome::Completed).to_string(),
+        ];
+        v.extend(
+            r.true_phi
+                .iter()
+                .chain(&r.theta0)
+                .chain(&r.dtheta0)
+                .map(|x| x.to_string()),
+        );
+        v.push(m.e_final_m.to_string());
+        v.push(or_na(m.max_e_after_10s_m));
+        v.push(m.ys_final.to_string());
+        v.push(or_na(m.max_ys_after_10s));
+        v.push(m.peak_tau_nm.iter().copied().fold(0.0, f64::max).to_string());
+        writeln!(f, "{}", v.join(",")).map_err(io)?;
+    }
+    f.flush().map_err(io)
 }
 
 #[cfg(test)]
@@ -178,5 +252,47 @@ mod tests {
             }
             x *= 3.7;
         }
+    }
+
+    fn run_of(duration: f64) -> RunResult {
+        let mut s = crate::scenario::load("paper-set2-sampled-10k").unwrap_or_else(|e| panic!("{e}"));
+        s.duration = duration;
+        crate::sim::run(&s, crate::sim::RunOptions::default()).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    #[test]
+    fn an_empty_window_reports_no_error_rather_than_zero() {
+        // A 2 s run has no samples in [10 s, end]: n/a in the line, null in the JSON.
+        let short = Metrics::from_run("short", &run_of(2.0));
+        assert_eq!((short.max_e_after_10s_m, short.max_ys_after_10s), (None, None));
+        let line = short.line();
+        assert!(
+            line.contains("max|e|[10,end] = n/a") && line.contains("max|y_s|[10,end] = n/a"),
+            "{line}"
+        );
+        let json = serde_json::to_value(&short).unwrap_or_else(|e| panic!("{e}"));
+        assert!(
+            json["max_e_after_10s_m"].is_null() && json["max_ys_after_10s"].is_null(),
+            "{json}"
+        );
+        // A run that fails early is the same: the window is empty, not error-free.
+        let mut failed = run_of(2.0);
+        failed.samples.retain(|x| x.t <= 1.1);
+        failed.outcome = Outcome::Failed {
+            t: 1.1,
+            reason: "stopped".into(),
+        };
+        assert_eq!(Metrics::from_run("failed", &failed).max_e_after_10s_m, None);
+        // From 10 s on there is a number, in the line and in the JSON.
+        let long = Metrics::from_run("long", &run_of(10.5));
+        let max_e = long.max_e_after_10s_m.unwrap_or(f64::NAN);
+        assert!(max_e > 0.0 && max_e < 1e-3, "{max_e}");
+        assert!(
+            long.line().contains(&format!("max|e|[10,end] = {max_e:.3e} m")),
+            "{}",
+            long.line()
+        );
+        let json = serde_json::to_value(&long).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(json["max_e_after_10s_m"].as_f64(), Some(max_e));
     }
 }

@@ -22,7 +22,8 @@ use std::path::Path;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
-    /// Run name; also the stem of the output files.
+    /// Run name; also the stem of the output files. A file without one is named after the
+    /// file (`my-run.toml` runs as `my-run`).
     pub name: String,
     /// One line saying what the run shows.
     #[serde(default)]
@@ -388,7 +389,9 @@ pub fn load(name_or_path: &str) -> Result<Scenario, ScenarioError> {
     parse(&text, &path.display().to_string())
 }
 
-/// Parses scenario TOML; `source` names the file in error messages.
+/// Parses scenario TOML, checks it and builds it once (so that the controller configuration
+/// is checked too); `source` names the file in error messages, and a `*.toml` source without
+/// a `name` key gives the run its file's stem as name.
 pub fn parse(text: &str, source: &str) -> Result<Scenario, ScenarioError> {
     let err = |field: &str, message: String| ScenarioError {
         source: source.to_string(),
@@ -398,6 +401,9 @@ pub fn parse(text: &str, source: &str) -> Result<Scenario, ScenarioError> {
     let mut table: toml::Table = text
         .parse()
         .map_err(|e: toml::de::Error| err("", format!("not valid TOML: {e}")))?;
+    // A file without a `name` is named after the file, not after its base (whose output
+    // files it would overwrite).
+    let unnamed = !table.contains_key("name");
     if let Some(base) = table.get("base") {
         let base_name = base
             .as_str()
@@ -424,6 +430,13 @@ pub fn parse(text: &str, source: &str) -> Result<Scenario, ScenarioError> {
         merge(&mut merged, table);
         table = merged;
     }
+    let path = Path::new(source);
+    if let (true, Some(stem)) = (
+        unnamed && path.extension().is_some_and(|e| e == "toml"),
+        path.file_stem().and_then(|s| s.to_str()),
+    ) {
+        table.insert("name".into(), toml::Value::String(stem.to_string()));
+    }
     let value = toml::Value::Table(table);
     let scenario: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
         let path = e.path().to_string();
@@ -432,6 +445,9 @@ pub fn parse(text: &str, source: &str) -> Result<Scenario, ScenarioError> {
     })?;
     scenario
         .validate()
+        .map_err(|(field, message)| err(&field, message))?;
+    scenario
+        .build()
         .map_err(|(field, message)| err(&field, message))?;
     Ok(scenario)
 }
@@ -494,7 +510,9 @@ fn finite_all(v: &[f64], field: &str) -> Result<(), FieldError> {
 }
 
 impl Scenario {
-    /// Checks the values serde cannot (signs, consistency); returns (field, message).
+    /// Checks the values serde cannot (signs, consistency) of the scenario's own fields;
+    /// returns (field, message). The controller's configuration is checked by
+    /// `ControllerConfig::validate` when [`Scenario::build`] makes it ([`parse`] does both).
     pub fn validate(&self) -> Result<(), FieldError> {
         positive(self.duration, "duration")?;
         positive(self.output_period, "output_period")?;
@@ -625,7 +643,7 @@ impl Scenario {
         if let Some(f) = &self.faults {
             f.validate()?;
         }
-        self.build().map(|_| ())
+        Ok(())
     }
 
     /// Servo period in sampled mode, or the nominal 0.1 ms otherwise (the controller's
@@ -1041,6 +1059,32 @@ mod tests {
             let e = expect_err(&text);
             assert_eq!(e.field, field, "{e}");
         }
+    }
+
+    #[test]
+    fn a_file_without_a_name_is_named_after_the_file_not_its_base() {
+        let s = parse(
+            "base = \"paper-set2\"\n[controller]\nk_s = 2.0\n",
+            "dir/my-run.toml",
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.name, "my-run");
+        let dir = std::env::temp_dir().join(format!("host-sim-scenario-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
+        let path = dir.join("slower-subtask.toml");
+        std::fs::write(&path, "base = \"paper-set2\"\n[controller]\nk_s = 1.0\n")
+            .unwrap_or_else(|e| panic!("{e}"));
+        let loaded = load(&path.display().to_string()).unwrap_or_else(|e| panic!("{e}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(loaded.name, "slower-subtask");
+        // A name given wins; built-ins keep theirs.
+        let named = parse("base = \"paper-set2\"\nname = \"mine\"\n", "dir/other.toml")
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(named.name, "mine");
+        assert_eq!(
+            load("paper-set2").map(|s| s.name).ok().as_deref(),
+            Some("paper-set2")
+        );
     }
 
     #[test]

@@ -65,10 +65,9 @@ pub fn probe(base: &Scenario, rate_hz: f64, limit: f64) -> Result<Probe, String>
     let m = Metrics::from_run(&s.name, &r);
     let completed = r.outcome == Outcome::Completed;
     let reached_10s = m.t_end >= 10.0;
-    let max_e = if reached_10s {
-        m.max_e_after_10s_m
-    } else {
-        r.samples.iter().map(|x| x.e[0].hypot(x.e[1])).fold(0.0, f64::max)
+    let max_e = match (reached_10s, m.max_e_after_10s_m) {
+        (true, Some(v)) => v,
+        _ => r.samples.iter().map(|x| x.e[0].hypot(x.e[1])).fold(0.0, f64::max),
     };
     Ok(Probe {
         rate_hz,

@@ -206,11 +206,11 @@ pub struct Summary {
     pub failed: usize,
     /// ‖e(end)‖, m.
     pub e_final_m: Spread,
-    /// max ‖e‖ over [10 s, end], m.
+    /// max ‖e‖ over [10 s, end], m (a run that ended before 10 s counts as +∞).
     pub max_e_after_10s_m: Spread,
     /// |y_s(end)|, rad.
     pub ys_final: Spread,
-    /// max |y_s| over [10 s, end], rad.
+    /// max |y_s| over [10 s, end], rad (a run that ended before 10 s counts as +∞).
     pub max_ys_after_10s: Spread,
     /// max over joints of peak |τᵢ|, N·m.
     pub peak_tau_nm: Spread,
@@ -226,9 +226,9 @@ pub fn summarize(spec: &SweepSpec, runs: &[SweepRun]) -> Summary {
             .filter(|r| r.metrics.outcome != Outcome::Completed)
             .count(),
         e_final_m: Spread::of(&get(&|m| m.e_final_m)),
-        max_e_after_10s_m: Spread::of(&get(&|m| m.max_e_after_10s_m)),
+        max_e_after_10s_m: Spread::of(&get(&|m| m.max_e_after_10s_m.unwrap_or(f64::NAN))),
         ys_final: Spread::of(&get(&|m| m.ys_final)),
-        max_ys_after_10s: Spread::of(&get(&|m| m.max_ys_after_10s)),
+        max_ys_after_10s: Spread::of(&get(&|m| m.max_ys_after_10s.unwrap_or(f64::NAN))),
         peak_tau_nm: Spread::of(&get(&|m| m.peak_tau_nm.iter().copied().fold(0.0, f64::max))),
     }
 }
