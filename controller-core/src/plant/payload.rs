@@ -88,7 +88,7 @@ mod tests {
                 let want = merged(&body, mass).to_lumped(friction).1.to_vector();
                 let got = with_tip_payload(&base, l, mass).to_vector();
                 assert!((got - want).amax() < 1e-12, "m = {mass}: {got} vs {want}");
-                assert!((got - base.to_vector()).amax() > 0.05 * mass);
+                assert!((got - base.to_vector()).amax() > 0.3 * mass);
             }
         }
     }
