@@ -13,7 +13,7 @@
 //! | [`board`] | the example rig: [`board::ARM`] read from `arm.toml` at build time, and the loop's configuration from it |
 //! | [`pose`] | a joint pose on the path (to start a simulated arm at any clock time) |
 //! | `runtime` | (MCU builds) the shared panic → HardFault path of the board binaries |
-//! | [`sim`] | plant model and fake encoder/PWM/pins for HIL on the host and on QEMU |
+//! | `sim` | test doubles (feature `sim`): the simulated rig and fake encoder/PWM/pins for HIL on the host and on QEMU |
 //!
 //! See `PORTING.md` for putting it on a board.
 #![cfg_attr(not(test), no_std)]
@@ -40,6 +40,7 @@ pub mod pose;
 #[cfg(all(feature = "rt", target_os = "none"))]
 pub mod runtime;
 pub mod servo;
+#[cfg(feature = "sim")]
 pub mod sim;
 pub mod timing;
 pub mod velocity;

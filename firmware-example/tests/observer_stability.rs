@@ -7,10 +7,11 @@
 
 use controller_core::model::dynamics::inertia;
 use controller_core::model::trig::JointTrig;
+use controller_core::plant::Plant;
 use controller_core::stability::{observer_gain_limit, smallest_eigenvalue, ActuationDelay};
 use controller_core::{Circle, DynamicParameters, Trajectory};
 use firmware_example::board;
-use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig};
+use firmware_example::sim::{sim_encoders, sim_motors, Rig};
 use firmware_example::{ServoLoop, State};
 use nalgebra::Vector3;
 
@@ -23,11 +24,12 @@ fn run(bandwidth: f32) -> (bool, f64) {
     m.bus_voltage = 2400.0;
     let mut config = board::servo_config(RATE_HZ, u32::MAX, ActuationDelay::None);
     config.velocity_bandwidth = bandwidth;
-    let mut rig = Rig {
-        plant: Plant::<f64>::paper(Vector3::from(board::HOME.map(f64::from))),
-        shaft_offsets: [0.7, -2.1, 3.0],
-        substeps: 1,
-    };
+    let mut rig = Rig::at_rest(
+        Plant::<f64>::paper(),
+        Vector3::from(board::HOME.map(f64::from)),
+        [0.7, -2.1, 3.0],
+        1,
+    );
     let mut servo = ServoLoop::new(
         config,
         board::adaptation(),
@@ -49,7 +51,7 @@ fn run(bandwidth: f32) -> (bool, f64) {
         assert!(rig.actuate(servo.motors_mut(), 1e-4));
         rig.sense(servo.encoders_mut());
         if k >= 100_000 {
-            let trig = JointTrig::new(&rig.plant.theta);
+            let trig = JointTrig::new(&rig.theta());
             let x = controller_core::model::kinematics::Kinematics::new(
                 &rig.plant.geometry,
                 &trig,

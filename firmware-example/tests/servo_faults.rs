@@ -2,11 +2,12 @@
 //! are held, N in a row latch a fault, deadline and controller errors latch, outputs go safe,
 //! faults are read and cleared, and arming is refused when the rate is too slow.
 
+use controller_core::plant::Plant;
 use controller_core::stability::{ActuationDelay, JointRange};
 use controller_core::{Circle, DesiredSample, Input, Joint, StepError, Trajectory};
 use firmware_example::board;
 use firmware_example::sim::{
-    sim_encoders, sim_motors, Plant, Rig, SimEncoder, SimEncoders, SimMotors, SimPin, SimPwm,
+    sim_encoders, sim_motors, Rig, SimEncoder, SimEncoders, SimMotors, SimPin, SimPwm,
 };
 use firmware_example::{
     ArmError, As5047, ConfigureError, Fault, Inactive, JointError, Motor, Motors, OutputKind, SampleError,
@@ -17,11 +18,12 @@ use nalgebra::{Vector2, Vector3};
 type Servo<R> = board::Servo<SimEncoders, SimMotors, R>;
 
 fn rig() -> Rig<f64> {
-    Rig {
-        plant: Plant::<f64>::paper(Vector3::from(board::HOME.map(f64::from))),
-        shaft_offsets: [0.1, 0.2, 0.3],
-        substeps: 1,
-    }
+    Rig::at_rest(
+        Plant::<f64>::paper(),
+        Vector3::from(board::HOME.map(f64::from)),
+        [0.1, 0.2, 0.3],
+        1,
+    )
 }
 
 /// The servo loop on simulated encoders and motors, with the paper's sub-task θ₂ → 1.

@@ -6,11 +6,12 @@
 
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
+use controller_core::plant::Plant;
 use controller_core::stability::ActuationDelay;
 use controller_core::{ArmGeometry, Circle, Recurrence, Trajectory};
 use firmware_example::board;
 use firmware_example::pose::pose_with_theta2;
-use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig, SimEncoders, SimMotors};
+use firmware_example::sim::{sim_encoders, sim_motors, Rig, SimEncoders, SimMotors};
 use firmware_example::{ServoLoop, State};
 use nalgebra::{Vector2, Vector3};
 
@@ -23,11 +24,12 @@ const DAY_TICKS: u64 = 86_400 * 10_000;
 /// max true ‖e‖ over 10–20 s of a 20 s run whose clock starts at tick `start`, the arm at
 /// rest at `pose` (the encoders homed there).
 fn max_error(start: u64, pose: [f32; 3]) -> f64 {
-    let rig = Rig {
-        plant: Plant::<f64>::paper(Vector3::from(pose.map(f64::from))),
-        shaft_offsets: [0.7, -2.1, 3.0],
-        substeps: 1,
-    };
+    let rig = Rig::at_rest(
+        Plant::<f64>::paper(),
+        Vector3::from(pose.map(f64::from)),
+        [0.7, -2.1, 3.0],
+        1,
+    );
     let config = board::servo_config(RATE_HZ as f32, u32::MAX, ActuationDelay::None);
     let mut servo: Servo = ServoLoop::new(
         config,
@@ -56,7 +58,7 @@ fn max_error(start: u64, pose: [f32; 3]) -> f64 {
         assert!(rig.actuate(servo.motors_mut(), DT));
         rig.sense(servo.encoders_mut());
         if k as f64 * DT >= 10.0 {
-            let x = Kinematics::new(&geometry, &JointTrig::new(&rig.plant.theta), &Vector3::zeros()).position;
+            let x = Kinematics::new(&geometry, &JointTrig::new(&rig.theta()), &Vector3::zeros()).position;
             let t = (start + k + 1) as f64 * DT;
             worst = worst.max((reference.sample(t).position - x).norm());
         }

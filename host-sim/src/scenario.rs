@@ -6,8 +6,9 @@
 //! changes replaces the base table whole.
 
 use crate::faults::FaultSpec;
-use crate::plant::{ArmParams, Plant};
+use crate::plant::ArmParams;
 use controller_core::model::dynamics::CoriolisForm;
+use controller_core::plant::Plant;
 use controller_core::{
     AdaptationConfig, AnyController, AnySubTask, AnyTrajectory, ArmGeometry, Circle, DynamicParameters,
     Gains, Joint, JointLimitBand, JointTarget, ModelKnowledge, NullSpaceChoice, ParameterBounds,
@@ -21,7 +22,8 @@ use std::path::Path;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scenario {
-    /// Run name; also the stem of the output files.
+    /// Run name; also the stem of the output files. A file without one is named after the
+    /// file (`my-run.toml` runs as `my-run`).
     pub name: String,
     /// One line saying what the run shows.
     #[serde(default)]
@@ -387,7 +389,9 @@ pub fn load(name_or_path: &str) -> Result<Scenario, ScenarioError> {
     parse(&text, &path.display().to_string())
 }
 
-/// Parses scenario TOML; `source` names the file in error messages.
+/// Parses scenario TOML, checks it and builds it once (so that the controller configuration
+/// is checked too); `source` names the file in error messages, and a `*.toml` source without
+/// a `name` key gives the run its file's stem as name.
 pub fn parse(text: &str, source: &str) -> Result<Scenario, ScenarioError> {
     let err = |field: &str, message: String| ScenarioError {
         source: source.to_string(),
@@ -397,6 +401,9 @@ pub fn parse(text: &str, source: &str) -> Result<Scenario, ScenarioError> {
     let mut table: toml::Table = text
         .parse()
         .map_err(|e: toml::de::Error| err("", format!("not valid TOML: {e}")))?;
+    // A file without a `name` is named after the file, not after its base (whose output
+    // files it would overwrite).
+    let unnamed = !table.contains_key("name");
     if let Some(base) = table.get("base") {
         let base_name = base
             .as_str()
@@ -423,6 +430,13 @@ pub fn parse(text: &str, source: &str) -> Result<Scenario, ScenarioError> {
         merge(&mut merged, table);
         table = merged;
     }
+    let path = Path::new(source);
+    if let (true, Some(stem)) = (
+        unnamed && path.extension().is_some_and(|e| e == "toml"),
+        path.file_stem().and_then(|s| s.to_str()),
+    ) {
+        table.insert("name".into(), toml::Value::String(stem.to_string()));
+    }
     let value = toml::Value::Table(table);
     let scenario: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
         let path = e.path().to_string();
@@ -431,6 +445,9 @@ pub fn parse(text: &str, source: &str) -> Result<Scenario, ScenarioError> {
     })?;
     scenario
         .validate()
+        .map_err(|(field, message)| err(&field, message))?;
+    scenario
+        .build()
         .map_err(|(field, message)| err(&field, message))?;
     Ok(scenario)
 }
@@ -460,7 +477,7 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
 #[derive(Debug, Clone)]
 pub struct Built {
     /// The true arm.
-    pub plant: Plant,
+    pub plant: Plant<f64>,
     /// The controller (sample period = servo period in sampled mode).
     pub spec: controller_core::ControllerSpec<f64>,
     /// The monitored sub-task (None if the scenario has none).
@@ -491,7 +508,9 @@ fn finite_all(v: &[f64], field: &str) -> Result<(), FieldError> {
 }
 
 impl Scenario {
-    /// Checks the values serde cannot (signs, consistency); returns (field, message).
+    /// Checks the values serde cannot (signs, consistency) of the scenario's own fields;
+    /// returns (field, message). The controller's configuration is checked by
+    /// `ControllerConfig::validate` when [`Scenario::build`] makes it ([`parse`] does both).
     pub fn validate(&self) -> Result<(), FieldError> {
         positive(self.duration, "duration")?;
         positive(self.output_period, "output_period")?;
@@ -622,7 +641,7 @@ impl Scenario {
         if let Some(f) = &self.faults {
             f.validate()?;
         }
-        self.build().map(|_| ())
+        Ok(())
     }
 
     /// Servo period in sampled mode, or the nominal 0.1 ms otherwise (the controller's
@@ -637,7 +656,10 @@ impl Scenario {
     /// The plant, controller configuration, sub-task and trajectory of this scenario.
     pub fn build(&self) -> Result<Built, FieldError> {
         let (geometry, params) = self.plant.resolve().map_err(|m| ("plant".to_string(), m))?;
-        let plant = Plant { geometry, params };
+        let mut plant = Plant::new(geometry, params);
+        if let Some(f) = &self.faults {
+            plant.faults = f.plant_faults();
+        }
         let c = &self.controller;
         let mut spec = controller_core::ControllerSpec::<f64>::paper_adaptive(self.sample_period());
         let config = &mut spec.config;
@@ -975,6 +997,97 @@ mod tests {
             let e = expect_err(&text);
             assert_eq!(e.field, field, "{e}");
         }
+    }
+
+    #[test]
+    fn wall_push_and_torque_loss_parse_into_the_plant_and_bad_values_are_named() {
+        let sampled = "base = \"paper-set2-sampled-10k\"\n";
+        let s = parse(
+            &format!(
+                "{sampled}[faults.collision]\ntime = 12.0\npoint = [0.58, 0.0]\nnormal = [-0.7071, 0.7071]\n\
+                 stiffness = 1e5\ndamping = 50.0\n[faults.external_force]\ntime = 5.0\nduration = 0.1\n\
+                 force = [0.0, -20.0]\n[faults.torque_loss]\njoint = 2\ntime = 5.0\nfraction = 0.3\n"
+            ),
+            "f.toml",
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        let plant = s.build().unwrap_or_else(|(f, m)| panic!("{f}: {m}")).plant;
+        let wall = plant.faults.wall.unwrap_or_else(|| panic!("no wall"));
+        assert!(
+            (wall.normal[0].hypot(wall.normal[1]) - 1.0).abs() < 1e-15,
+            "normalised"
+        );
+        assert_eq!(
+            (wall.point, wall.stiffness, wall.damping, wall.time),
+            ([0.58, 0.0], 1e5, 50.0, 12.0)
+        );
+        let push = plant.faults.force_pulse.unwrap_or_else(|| panic!("no push"));
+        assert_eq!((push.time, push.duration, push.force), (5.0, 0.1, [0.0, -20.0]));
+        let loss = plant
+            .faults
+            .torque_loss
+            .unwrap_or_else(|| panic!("no torque loss"));
+        assert_eq!((loss.joint, loss.time, loss.fraction), (Joint::Second, 5.0, 0.3));
+        let again = parse(&s.to_toml(), "again").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(again, Scenario { base: None, ..s });
+        let wall = "[faults.collision]\ntime = 1.0\npoint = [0.6, 0.0]\nstiffness = 1e4\ndamping = 0.0\n";
+        let push = "[faults.external_force]\ntime = 1.0\n";
+        let loss = "[faults.torque_loss]\n";
+        for (text, field) in [
+            (format!("{sampled}{wall}normal = [1.0, 1.0]\n"), "faults.collision.normal"),
+            (format!("{sampled}{wall}normal = [0.0]\n"), "faults.collision.normal"),
+            (format!("{sampled}{wall}"), "faults.collision"),
+            (
+                format!("{sampled}[faults.collision]\ntime = -1.0\npoint = [0.6, 0.0]\nnormal = [1.0, 0.0]\nstiffness = 1e4\ndamping = 0.0\n"),
+                "faults.collision.time",
+            ),
+            (
+                format!("{sampled}[faults.collision]\ntime = 1.0\npoint = [0.6, 0.0]\nnormal = [1.0, 0.0]\nstiffness = 0.0\ndamping = 0.0\n"),
+                "faults.collision.stiffness",
+            ),
+            (
+                format!("{sampled}[faults.collision]\ntime = 1.0\npoint = [0.6, 0.0]\nnormal = [1.0, 0.0]\nstiffness = 1e4\ndamping = -1.0\n"),
+                "faults.collision.damping",
+            ),
+            (
+                format!("{sampled}[faults.collision]\ntime = 1.0\npoint = [0.6, 0.0]\nnormal = [1.0, 0.0]\nstiffness = 1e4\ndamping = 0.0\nmass = 1.0\n"),
+                "faults.collision.mass",
+            ),
+            (format!("{sampled}{push}duration = 0.0\nforce = [1.0, 0.0]\n"), "faults.external_force.duration"),
+            (format!("{sampled}{push}duration = 0.1\nforce = [1.0, nan]\n"), "faults.external_force.force"),
+            (format!("{sampled}{loss}joint = 4\ntime = 1.0\nfraction = 0.3\n"), "faults.torque_loss.joint"),
+            (format!("{sampled}{loss}joint = 1\ntime = 1.0\nfraction = 1.5\n"), "faults.torque_loss.fraction"),
+            (format!("{sampled}{loss}joint = 1\ntime = inf\nfraction = 0.5\n"), "faults.torque_loss.time"),
+        ] {
+            let e = expect_err(&text);
+            assert_eq!(e.field, field, "{e}");
+        }
+    }
+
+    #[test]
+    fn a_file_without_a_name_is_named_after_the_file_not_its_base() {
+        let s = parse(
+            "base = \"paper-set2\"\n[controller]\nk_s = 2.0\n",
+            "dir/my-run.toml",
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.name, "my-run");
+        let dir = std::env::temp_dir().join(format!("host-sim-scenario-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
+        let path = dir.join("slower-subtask.toml");
+        std::fs::write(&path, "base = \"paper-set2\"\n[controller]\nk_s = 1.0\n")
+            .unwrap_or_else(|e| panic!("{e}"));
+        let loaded = load(&path.display().to_string()).unwrap_or_else(|e| panic!("{e}"));
+        let _ = std::fs::remove_dir_all(&dir);
+        assert_eq!(loaded.name, "slower-subtask");
+        // A name given wins; built-ins keep theirs.
+        let named = parse("base = \"paper-set2\"\nname = \"mine\"\n", "dir/other.toml")
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(named.name, "mine");
+        assert_eq!(
+            load("paper-set2").map(|s| s.name).ok().as_deref(),
+            Some("paper-set2")
+        );
     }
 
     #[test]

@@ -11,10 +11,11 @@
 
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
+use controller_core::plant::Plant;
 use controller_core::stability::ActuationDelay;
 use controller_core::*;
 use firmware_example::board;
-use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig, SimEncoder};
+use firmware_example::sim::{sim_encoders, sim_motors, Rig, SimEncoder};
 use firmware_example::{ServoLoop, State};
 use nalgebra::Vector3;
 
@@ -49,11 +50,12 @@ fn one_hour_at_10_khz_with_noise_and_projection() {
         sim_motors(board::motor(), board::PWM_MAX),
     )
     .expect("valid configuration");
-    let mut rig = Rig {
-        plant: Plant::<f64>::paper(Vector3::from(board::HOME.map(f64::from))),
-        shaft_offsets: [0.7, -2.1, 3.0],
-        substeps: 1,
-    };
+    let mut rig = Rig::at_rest(
+        Plant::<f64>::paper(),
+        Vector3::from(board::HOME.map(f64::from)),
+        [0.7, -2.1, 3.0],
+        1,
+    );
     rig.sense(servo.encoders_mut());
     servo.arm(Some(board::HOME)).expect("arms");
     let g = servo.config().controller.geometry;
@@ -78,7 +80,7 @@ fn one_hour_at_10_khz_with_noise_and_projection() {
         rig.sense(servo.encoders_mut());
         let t = (k + 1) as f64 * dt;
         if t >= 10.0 {
-            let q = &rig.plant.theta;
+            let q = &rig.theta();
             let x = Kinematics::new(&geometry, &JointTrig::new(q), &Vector3::zeros()).position;
             worst_e = worst_e.max((reference.sample(t).position - x).norm());
             worst_ys = worst_ys.max((q.y - 1.0).abs());

@@ -118,12 +118,13 @@ mod app {
     use super::*;
     use controller_core::model::kinematics::Kinematics;
     use controller_core::model::trig::JointTrig;
+    use controller_core::plant::Plant;
     use controller_core::stability::ActuationDelay;
     use controller_core::{ArmGeometry, Joint, Trajectory};
     use defmt_semihosting as _;
     use firmware_example::board;
     use firmware_example::pose::pose_with_theta2;
-    use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig};
+    use firmware_example::sim::{sim_encoders, sim_motors, Rig};
     use firmware_example::{Inactive, Status, TickReport};
     use nalgebra::{Vector2, Vector3};
     use stm32f4xx_hal::pac::{TIM2, TIM5};
@@ -194,16 +195,12 @@ mod app {
             }
         };
         // The emulated arm is the configured one.
-        let rig = Rig {
-            plant: Plant {
-                geometry: arm.geometry,
-                params: arm.parameters,
-                theta: Vector3::from(home),
-                theta_dot: Vector3::zeros(),
-            },
-            shaft_offsets: [0.7, -2.1, 3.0],
-            substeps: 1,
-        };
+        let rig = Rig::at_rest(
+            Plant::new(arm.geometry, arm.parameters),
+            Vector3::from(home),
+            [0.7, -2.1, 3.0],
+            1,
+        );
         let mut servo = match ServoLoop::new(
             config,
             board::adaptation(),
@@ -300,7 +297,7 @@ mod app {
         cx.shared.status.lock(|s| *s = l.servo.status(report));
         // Judge the true arm at the end of this period against x_d in f64 at the exact time
         // (reduced by f64 `fmod`, which is exact, not by the loop's fixed-point clock).
-        let trig = JointTrig::new(&l.rig.plant.theta.map(f64::from));
+        let trig = JointTrig::new(&l.rig.theta().map(f64::from));
         let x = Kinematics::new(l.geometry, &trig, &Vector3::zeros()).position;
         let t = (*l.start + u64::from(p.ticks) + 1) as f64 / f64::from(RATE_HZ);
         let t = l.reference.recurrence().reduce(t);
@@ -309,7 +306,7 @@ mod app {
         p.ticks += 1;
         if p.ticks > SETTLE_S * RATE_HZ {
             p.max_error_after_settle = p.max_error_after_settle.max(e);
-            p.max_subtask_after_settle = p.max_subtask_after_settle.max((l.rig.plant.theta.y - 1.0).abs());
+            p.max_subtask_after_settle = p.max_subtask_after_settle.max((l.rig.theta().y - 1.0).abs());
         }
         let isr = now().wrapping_sub(start);
         p.max_isr_counts = p.max_isr_counts.max(isr);
