@@ -10,6 +10,8 @@
 //! | [`timing`] | last/max step duration (ODrive-style task timer) |
 //! | [`board`] | the example rig's numbers |
 //! | [`sim`] | plant model and fake encoder/PWM/pins for HIL on the host and on QEMU |
+//! | [`protocol`] | commands and telemetry over a UART: messages, frames, handler, plans (PROTOCOL.md) |
+//! | [`storage`] | settings and φ̂ in NOR flash (sequential-storage), versioned and checksummed |
 //!
 //! See `PORTING.md` for putting it on a board.
 #![cfg_attr(not(test), no_std)]
@@ -29,8 +31,10 @@ pub mod as5047;
 pub mod board;
 pub mod fault;
 pub mod motor;
+pub mod protocol;
 pub mod servo;
 pub mod sim;
+pub mod storage;
 pub mod timing;
 pub mod velocity;
 

@@ -8,7 +8,8 @@ use crate::timing::TaskTimer;
 use crate::velocity::TrackingObserver;
 use controller_core::stability::{check_sampled_data, ActuationDelay, JointRange, SampledDataReport};
 use controller_core::{
-    Controller, ControllerConfig, DynamicParameters, Flags, StepOutput, SubTask, Trajectory,
+    ConfigError, Controller, ControllerConfig, DynamicParameters, Flags, ParameterVector, StepOutput,
+    SubTask, Trajectory,
 };
 use embedded_hal::digital::OutputPin;
 use embedded_hal::pwm::SetDutyCycle;
@@ -397,6 +398,42 @@ impl<E: Encoders, M: Motors, S: SubTask<f32>, R: Trajectory<f32>> ServoLoop<E, M
     /// The motors (for simulation and diagnostics).
     pub fn motors_mut(&mut self) -> &mut M {
         &mut self.motors
+    }
+
+    // Run-time changes, made between ticks by the command handler (`protocol::handler`).
+
+    /// The desired trajectory.
+    pub fn trajectory(&self) -> &R {
+        &self.trajectory
+    }
+
+    /// Replaces the desired trajectory and restarts its clock (t = 0 at the next tick).
+    pub fn set_trajectory(&mut self, trajectory: R) {
+        self.trajectory = trajectory;
+        self.ticks = 0;
+    }
+
+    /// The last good joint angles, rad.
+    pub fn angles(&self) -> [f32; 3] {
+        self.angles
+    }
+
+    /// Sets φ̂ (see [`Controller::set_parameters`]).
+    pub fn set_parameters(&mut self, phi: ParameterVector<f32>) -> Result<(), ConfigError> {
+        self.controller.set_parameters(phi)
+    }
+
+    /// Replaces the controller (new gains, torque limits or sub-task; φ̂ is the new one's):
+    /// its configuration becomes the loop's. Refused if its sample period is not the loop's.
+    pub fn replace_controller(&mut self, controller: Controller<f32, S>) -> Result<(), ConfigureError> {
+        if controller.config().sample_period != self.config.controller.sample_period {
+            return Err(ConfigureError::Controller(ConfigError::Inconsistent(
+                "sample_period",
+            )));
+        }
+        self.config.controller = *controller.config();
+        self.controller = controller;
+        Ok(())
     }
 
     /// One servo period, measured with the board's free-running counter `now`; a step longer

@@ -1,0 +1,387 @@
+//! The commanded trajectory: a C² blend from the x_d, ẋ_d, ẍ_d in force to the start of a
+//! path, then the path (the paper's circle, or a point held). Built and checked in the
+//! command task; the servo tick only samples it.
+
+use super::messages::{Reason, Refusal, TrajectorySpec};
+use controller_core::{ArmGeometry, Circle, DesiredSample, Trajectory};
+use nalgebra::Vector2;
+
+/// max |d/dt (1 − e^(−kt³))| = G₁ k^(1/3), G₁ = max_u 3u^(2/3) e^(−u) (at u = kt³ = 2/3);
+/// rounded up.
+const RAMP_RATE_BOUND: f32 = 1.1755;
+/// max |d²/dt² (1 − e^(−kt³))| = G₂ k^(2/3), G₂ = max_u |6u^(1/3) − 9u^(4/3)| e^(−u); rounded up.
+const RAMP_ACCELERATION_BOUND: f32 = 2.1525;
+/// Points at which a blend's position, speed and acceleration are checked.
+const BLEND_CHECKS: u32 = 128;
+/// Doublings of the duration tried when a blend is too fast, to say how long it must be.
+const DURATION_SEARCH: u32 = 24;
+
+/// x(s), s = t/T ∈ [0, 1], a quintic per axis with x(0) = p₀, ẋ(0) = v₀, ẍ(0) = a₀ and
+/// x(1) = p₁, ẋ(1) = ẍ(1) = 0: the blend is C² at both ends.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Blend {
+    /// c₀ … c₅ per axis, in normalised time.
+    coefficients: [[f32; 6]; 2],
+    duration: f32,
+    end: [f32; 2],
+}
+
+impl Blend {
+    /// From `from` to rest at `to` in `duration` s (> 0).
+    pub fn new(from: &DesiredSample<f32>, to: [f32; 2], duration: f32) -> Self {
+        let axis = |p0: f32, v0: f32, a0: f32, p1: f32| {
+            let h = p1 - p0;
+            let v = v0 * duration;
+            let a = a0 * duration * duration;
+            [
+                p0,
+                v,
+                0.5 * a,
+                10.0 * h - 6.0 * v - 1.5 * a,
+                -15.0 * h + 8.0 * v + 1.5 * a,
+                6.0 * h - 3.0 * v - 0.5 * a,
+            ]
+        };
+        let (p, v, a) = (&from.position, &from.velocity, &from.acceleration);
+        Self {
+            coefficients: [axis(p.x, v.x, a.x, to[0]), axis(p.y, v.y, a.y, to[1])],
+            duration,
+            end: to,
+        }
+    }
+
+    /// Its duration, s.
+    pub fn duration(&self) -> f32 {
+        self.duration
+    }
+}
+
+impl Trajectory<f32> for Blend {
+    fn sample(&self, t: f32) -> DesiredSample<f32> {
+        if t >= self.duration || t.is_nan() {
+            return DesiredSample::hold(Vector2::new(self.end[0], self.end[1]));
+        }
+        let s = (t / self.duration).max(0.0);
+        let eval = |c: &[f32; 6]| {
+            let [c0, c1, c2, c3, c4, c5] = *c;
+            let x = c0 + s * (c1 + s * (c2 + s * (c3 + s * (c4 + s * c5))));
+            let dx = c1 + s * (2.0 * c2 + s * (3.0 * c3 + s * (4.0 * c4 + s * 5.0 * c5)));
+            let ddx = 2.0 * c2 + s * (6.0 * c3 + s * (12.0 * c4 + s * 20.0 * c5));
+            (x, dx, ddx)
+        };
+        let [cx, cz] = &self.coefficients;
+        let (x, dx, ddx) = eval(cx);
+        let (z, dz, ddz) = eval(cz);
+        let inv = 1.0 / self.duration;
+        DesiredSample {
+            position: Vector2::new(x, z),
+            velocity: Vector2::new(dx, dz) * inv,
+            acceleration: Vector2::new(ddx, ddz) * (inv * inv),
+        }
+    }
+}
+
+/// What follows the blend.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Path {
+    /// The paper's circle, on its own clock.
+    Circle(Circle<f32>),
+    /// A point held still.
+    Hold([f32; 2]),
+}
+
+impl Trajectory<f32> for Path {
+    fn sample(&self, t: f32) -> DesiredSample<f32> {
+        match self {
+            Path::Circle(c) => c.sample(t),
+            Path::Hold(p) => DesiredSample::hold(Vector2::new(p[0], p[1])),
+        }
+    }
+}
+
+/// The trajectory the servo loop follows: `blend` over [0, T), then `path` from T on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Plan {
+    blend: Option<Blend>,
+    path: Path,
+    /// Time already past when the plan was installed, s.
+    skip: f32,
+}
+
+impl Plan {
+    /// Holds `point` (the loop's first plan before any command, e.g. the tip at home).
+    pub fn hold(point: [f32; 2]) -> Self {
+        Self {
+            blend: None,
+            path: Path::Hold(point),
+            skip: 0.0,
+        }
+    }
+
+    /// `path` from t = 0, with no blend (a path given at build time, e.g. the paper's circle
+    /// from the arm's start, as the paper runs it).
+    pub fn path(path: Path) -> Self {
+        Self {
+            blend: None,
+            path,
+            skip: 0.0,
+        }
+    }
+
+    /// The same plan entered `elapsed` s late (≥ 0): it was planned from the x_d at one
+    /// instant and installed a few ticks later, so it starts as far along.
+    pub fn starting_at(self, elapsed: f32) -> Self {
+        Self {
+            skip: if elapsed > 0.0 { elapsed } else { 0.0 },
+            ..self
+        }
+    }
+
+    /// The blend, if any.
+    pub fn blend(&self) -> Option<&Blend> {
+        self.blend.as_ref()
+    }
+
+    /// The path after the blend.
+    pub fn path_after_blend(&self) -> &Path {
+        &self.path
+    }
+}
+
+impl Trajectory<f32> for Plan {
+    fn sample(&self, t: f32) -> DesiredSample<f32> {
+        let t = t + self.skip;
+        match &self.blend {
+            Some(b) if t < b.duration => b.sample(t),
+            Some(b) => self.path.sample(t - b.duration),
+            None => self.path.sample(t),
+        }
+    }
+}
+
+/// What a commanded path must stay within.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlanLimits {
+    /// Distances from joint 1 the tip may reach, [inner, outer], m (the arm's annulus
+    /// shrunk by a margin, so paths stay away from the stretched and folded singularities).
+    pub reach: [f32; 2],
+    /// Largest ‖ẋ_d‖, m/s.
+    pub max_speed: f32,
+    /// Largest ‖ẍ_d‖, m/s².
+    pub max_acceleration: f32,
+    /// Largest jump of x_d a path without lead-in may make, m.
+    pub max_jump: f32,
+}
+
+impl PlanLimits {
+    /// The annulus of `geometry` shrunk by `margin` m on both sides, and the given limits.
+    pub fn new(
+        geometry: &ArmGeometry<f32>,
+        margin: f32,
+        max_speed: f32,
+        max_acceleration: f32,
+        max_jump: f32,
+    ) -> Self {
+        let [l1, l2, l3] = geometry.link_lengths;
+        let outer = l1 + l2 + l3;
+        let longest = l1.max(l2).max(l3);
+        let inner = (2.0 * longest - outer).max(0.0);
+        Self {
+            reach: [inner + margin, outer - margin],
+            max_speed,
+            max_acceleration,
+            max_jump,
+        }
+    }
+
+    fn reachable(&self, p: &Vector2<f32>) -> bool {
+        let d = p.norm();
+        d >= self.reach[0] && d <= self.reach[1]
+    }
+}
+
+fn refuse(field: &str, reason: Reason) -> Refusal {
+    Refusal::new(field, reason)
+}
+
+fn finite2(p: [f32; 2]) -> bool {
+    p.iter().all(|v| v.is_finite())
+}
+
+/// Whether a blend stays reachable and within the speed and acceleration limits, checked at
+/// [`BLEND_CHECKS`] + 1 points (the blend is a quintic: between so many points its speed
+/// and acceleration cannot hide a peak worth speaking of).
+fn blend_fits(blend: &Blend, limits: &PlanLimits) -> (bool, bool) {
+    let (mut reachable, mut gentle) = (true, true);
+    for i in 0..=BLEND_CHECKS {
+        let t = blend.duration * (i as f32 / BLEND_CHECKS as f32) * 0.999_999;
+        let s = blend.sample(t);
+        reachable &= limits.reachable(&s.position);
+        gentle &= s.velocity.norm() <= limits.max_speed && s.acceleration.norm() <= limits.max_acceleration;
+    }
+    (reachable, gentle)
+}
+
+/// A blend from `from` to `to` in `duration` s, or why not (naming `field`).
+fn checked_blend(
+    from: &DesiredSample<f32>,
+    to: [f32; 2],
+    duration: f32,
+    field: &str,
+    limits: &PlanLimits,
+) -> Result<Blend, Refusal> {
+    let blend = Blend::new(from, to, duration);
+    let (reachable, gentle) = blend_fits(&blend, limits);
+    if !reachable {
+        return Err(refuse(
+            field,
+            Reason::OutOfRange {
+                min: limits.reach[0],
+                max: limits.reach[1],
+            },
+        ));
+    }
+    if !gentle {
+        // Say how long it must be: the shortest of duration·2ᵏ that fits.
+        let mut longer = duration;
+        for _ in 0..DURATION_SEARCH {
+            longer *= 2.0;
+            if blend_fits(&Blend::new(from, to, longer), limits) == (true, true) {
+                break;
+            }
+        }
+        return Err(refuse(
+            field,
+            Reason::OutOfRange {
+                min: longer,
+                max: f32::INFINITY,
+            },
+        ));
+    }
+    Ok(blend)
+}
+
+/// Builds the plan for `spec` starting from the desired sample in force `from`, or refuses
+/// it naming the field: every point reachable, ‖ẋ_d‖ and ‖ẍ_d‖ within the limits, and x_d
+/// continuous (a zero lead-in only within `max_jump`).
+pub fn plan(spec: &TrajectorySpec, from: &DesiredSample<f32>, limits: &PlanLimits) -> Result<Plan, Refusal> {
+    let from_finite = from
+        .position
+        .iter()
+        .chain(from.velocity.iter())
+        .chain(from.acceleration.iter())
+        .all(|v| v.is_finite());
+    if !from_finite {
+        return Err(refuse("trajectory", Reason::NotFinite));
+    }
+    match *spec {
+        TrajectorySpec::Circle {
+            center,
+            radius,
+            angular_rate,
+            ramp_rate,
+            lead_in,
+        } => {
+            if !finite2(center) {
+                return Err(refuse("trajectory.center", Reason::NotFinite));
+            }
+            if !(radius.is_finite() && radius >= 0.0) {
+                return Err(refuse("trajectory.radius", Reason::Negative));
+            }
+            if !angular_rate.is_finite() {
+                return Err(refuse("trajectory.angular_rate", Reason::NotFinite));
+            }
+            if !(ramp_rate.is_finite() && ramp_rate > 0.0) {
+                return Err(refuse("trajectory.ramp_rate", Reason::NotPositive));
+            }
+            if !(lead_in.is_finite() && lead_in >= 0.0) {
+                return Err(refuse("trajectory.lead_in", Reason::Negative));
+            }
+            let c = Vector2::new(center[0], center[1]);
+            if !limits.reachable(&c) {
+                return Err(refuse(
+                    "trajectory.center",
+                    Reason::OutOfRange {
+                        min: limits.reach[0],
+                        max: limits.reach[1],
+                    },
+                ));
+            }
+            let d = c.norm();
+            let max_radius = (limits.reach[1] - d).min(d - limits.reach[0]).max(0.0);
+            if radius > max_radius {
+                return Err(refuse(
+                    "trajectory.radius",
+                    Reason::OutOfRange {
+                        min: 0.0,
+                        max: max_radius,
+                    },
+                ));
+            }
+            // ẋ_d = R(u̇ g + u ġ), ẍ_d = R(ü g + 2u̇ ġ + u g̈) with |u| = 1, |u̇| = |ω|,
+            // |ü| = ω², 0 ≤ g ≤ 1: ‖ẋ_d‖ ≤ R(|ω| + G₁k^⅓), ‖ẍ_d‖ ≤ R(ω² + 2|ω|G₁k^⅓ + G₂k^⅔).
+            let k3 = libm::cbrtf(ramp_rate);
+            let (g1, g2) = (RAMP_RATE_BOUND * k3, RAMP_ACCELERATION_BOUND * k3 * k3);
+            let w = angular_rate.abs();
+            if radius > 0.0 {
+                let by_speed = limits.max_speed / radius - g1;
+                let by_acceleration =
+                    libm::sqrtf((g1 * g1 - g2 + limits.max_acceleration / radius).max(0.0)) - g1;
+                let max_rate = by_speed.min(by_acceleration);
+                if max_rate < 0.0 {
+                    return Err(refuse("trajectory.ramp_rate", Reason::Inconsistent));
+                }
+                if w > max_rate {
+                    return Err(refuse(
+                        "trajectory.angular_rate",
+                        Reason::OutOfRange {
+                            min: -max_rate,
+                            max: max_rate,
+                        },
+                    ));
+                }
+            }
+            let circle = Path::Circle(Circle {
+                center,
+                radius,
+                angular_rate,
+                ramp_rate,
+            });
+            if lead_in == 0.0 {
+                if (c - from.position).norm() > limits.max_jump {
+                    return Err(refuse("trajectory.lead_in", Reason::NotPositive));
+                }
+                return Ok(Plan::path(circle));
+            }
+            let blend = checked_blend(from, center, lead_in, "trajectory.lead_in", limits)?;
+            Ok(Plan {
+                blend: Some(blend),
+                path: circle,
+                skip: 0.0,
+            })
+        }
+        TrajectorySpec::MoveTo { target, duration } => {
+            if !finite2(target) {
+                return Err(refuse("trajectory.target", Reason::NotFinite));
+            }
+            if !limits.reachable(&Vector2::new(target[0], target[1])) {
+                return Err(refuse(
+                    "trajectory.target",
+                    Reason::OutOfRange {
+                        min: limits.reach[0],
+                        max: limits.reach[1],
+                    },
+                ));
+            }
+            if !(duration.is_finite() && duration > 0.0) {
+                return Err(refuse("trajectory.duration", Reason::NotPositive));
+            }
+            let blend = checked_blend(from, target, duration, "trajectory.duration", limits)?;
+            Ok(Plan {
+                blend: Some(blend),
+                path: Path::Hold(target),
+                skip: 0.0,
+            })
+        }
+    }
+}
