@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{circle_spec, Bench};
+use common::{circle_spec, snapshot, Bench};
 use controller_core::Trajectory;
 use firmware_example::protocol::frame::{self, MAX_REQUEST_BODY};
 use firmware_example::protocol::messages::{
@@ -33,59 +33,6 @@ fn armed(bench: &mut Bench) {
         "{reply:?}"
     );
     assert_eq!(bench.servo.state(), State::Armed);
-}
-
-/// Everything a command can change (the plan's samples stand for the plan).
-#[derive(Debug, PartialEq)]
-struct Snapshot {
-    state: State,
-    config: firmware_example::ServoConfig,
-    phi: Vec<u32>,
-    time: u32,
-    plan: Vec<[u32; 6]>,
-    settings: firmware_example::protocol::Settings,
-    decimation: u32,
-}
-
-fn snapshot(b: &mut Bench) -> Snapshot {
-    let plan = (0..50)
-        .map(|i| {
-            let s = b.servo.trajectory().sample(i as f32 * 0.37);
-            [
-                s.position.x,
-                s.position.y,
-                s.velocity.x,
-                s.velocity.y,
-                s.acceleration.x,
-                s.acceleration.y,
-            ]
-            .map(f32::to_bits)
-        })
-        .collect();
-    let settings = {
-        let mut servo = firmware_example::protocol::Direct(&mut b.servo);
-        let mut link = firmware_example::protocol::Link {
-            servo: &mut servo,
-            store: &mut b.store,
-            telemetry: &b.telemetry,
-        };
-        b.handler.settings(&mut link)
-    };
-    Snapshot {
-        state: b.servo.state(),
-        config: *b.servo.config(),
-        phi: b
-            .servo
-            .controller()
-            .parameters()
-            .iter()
-            .map(|p| p.to_bits())
-            .collect(),
-        time: b.servo.time().to_bits(),
-        plan,
-        settings,
-        decimation: b.telemetry.decimation(),
-    }
 }
 
 #[test]
@@ -489,6 +436,7 @@ fn a_corrupt_or_foreign_image_is_refused_and_nothing_changes() {
     let r = refused(b.send(Request::Load));
     eprintln!("random flash: {r}");
     assert_eq!(r.field.as_str(), "flash");
+    assert_eq!(r.reason, Reason::Storage(StorageFailure::Foreign));
     assert_eq!(snapshot(&mut b), before);
     // And a save over it works again.
     done(b.send(Request::Save));

@@ -142,6 +142,22 @@ impl<F: embedded_storage::nor_flash::NorFlash> FlashStore<F> {
         ))
     }
 
+    /// Whether every byte of the region reads erased (`0xFF`).
+    pub fn blank(&mut self) -> Result<bool, StorageFailure> {
+        let mut chunk = [0u8; 64];
+        let mut at = self.range.start;
+        while at < self.range.end {
+            let n = ((self.range.end - at) as usize).min(chunk.len());
+            let part = chunk.get_mut(..n).ok_or(StorageFailure::Flash)?;
+            self.flash.read(at, part).map_err(|_| StorageFailure::Flash)?;
+            if part.iter().any(|b| *b != 0xFF) {
+                return Ok(false);
+            }
+            at += n as u32;
+        }
+        Ok(true)
+    }
+
     /// Erases the whole region.
     pub fn erase(&mut self) -> Result<(), StorageFailure> {
         let mut map = self.map().ok_or(StorageFailure::Flash)?;
@@ -176,11 +192,15 @@ impl<F: embedded_storage::nor_flash::NorFlash> ParameterStore for FlashStore<F> 
 
     fn load(&mut self) -> Result<Image, StorageFailure> {
         let arm = self.arm;
+        // sequential-storage repairs (erases) pages it cannot read and then finds nothing:
+        // whether the region was blank before tells "nothing saved" from "foreign data".
+        let blank = self.blank()?;
         let mut buffer = [0u8; BUFFER];
         let mut map = self.map().ok_or(StorageFailure::Flash)?;
         match block_on(map.fetch_item::<&[u8]>(&mut buffer, &KEY)).ok_or(StorageFailure::Flash)? {
             Ok(Some(bytes)) => Image::decode(bytes, arm),
-            Ok(None) => Err(StorageFailure::Empty),
+            Ok(None) if blank => Err(StorageFailure::Empty),
+            Ok(None) => Err(StorageFailure::Foreign),
             Err(e) => Err(failure(e)),
         }
     }

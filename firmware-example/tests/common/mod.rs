@@ -19,7 +19,7 @@ use firmware_example::protocol::{
 use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig, SimEncoders, SimMotors};
 use firmware_example::storage::ram::RamFlash;
 use firmware_example::storage::{fingerprint, FlashStore};
-use firmware_example::ServoLoop;
+use firmware_example::{ServoLoop, State};
 use nalgebra::{Vector2, Vector3};
 
 pub type Servo = ServoLoop<SimEncoders, SimMotors, AnySubTask<f32>, Plan>;
@@ -193,4 +193,57 @@ pub fn decode_uplink(wire: &[u8]) -> (u16, Uplink) {
     assert_eq!(buf.pop(), Some(0), "frames end with the delimiter");
     let n = cobs::decode_in_place(&mut buf).expect("valid COBS");
     frame::decode::<Uplink>(&buf[..n], UPLINK_KINDS).expect("a valid uplink frame")
+}
+
+/// Everything a command can change (the plan's samples stand for the plan).
+#[derive(Debug, PartialEq)]
+pub struct Snapshot {
+    pub state: State,
+    pub config: firmware_example::ServoConfig,
+    pub phi: Vec<u32>,
+    pub time: u32,
+    pub plan: Vec<[u32; 6]>,
+    pub settings: firmware_example::protocol::Settings,
+    pub decimation: u32,
+}
+
+pub fn snapshot(b: &mut Bench) -> Snapshot {
+    let plan = (0..50)
+        .map(|i| {
+            let s = b.servo.trajectory().sample(i as f32 * 0.37);
+            [
+                s.position.x,
+                s.position.y,
+                s.velocity.x,
+                s.velocity.y,
+                s.acceleration.x,
+                s.acceleration.y,
+            ]
+            .map(f32::to_bits)
+        })
+        .collect();
+    let settings = {
+        let mut servo = firmware_example::protocol::Direct(&mut b.servo);
+        let mut link = firmware_example::protocol::Link {
+            servo: &mut servo,
+            store: &mut b.store,
+            telemetry: &b.telemetry,
+        };
+        b.handler.settings(&mut link)
+    };
+    Snapshot {
+        state: b.servo.state(),
+        config: *b.servo.config(),
+        phi: b
+            .servo
+            .controller()
+            .parameters()
+            .iter()
+            .map(|p| p.to_bits())
+            .collect(),
+        time: b.servo.time().to_bits(),
+        plan,
+        settings,
+        decimation: b.telemetry.decimation(),
+    }
 }
