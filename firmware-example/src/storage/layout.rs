@@ -5,9 +5,10 @@
 //! needs two erase pages (one is always free, so that no save ever erases the only copy),
 //! `stm32f4xx-hal`'s `NorFlash` erases in 128 KB units, and keeping the region at the top
 //! leaves the program's flash one contiguous block from 0x0800_0000, so the board's
-//! `memory.x` only shrinks `FLASH` to 768 K. An image is 130 bytes or so: about 1,900
-//! saves fill a sector, so each sector is erased once per ~1,900 saves (10,000 erase
-//! cycles guaranteed: ~19 million saves).
+//! `memory.x` only shrinks `FLASH` to 768 K. A saved item takes about 146 bytes with its
+//! overhead (measured: 2,000 saves erased each of four 1 KB pages 71 times), so ~900 fill a
+//! sector; the two sectors alternate, so each is erased once per ~1,800 saves (10,000 erase
+//! cycles guaranteed: ~18 million saves).
 //!
 //! Flash programming stalls every fetch from flash on this single-bank part (a sector
 //! erase takes 1–2 s), which is why the handler saves and loads only while disarmed.
