@@ -14,6 +14,8 @@
 //! | [`pose`] | a joint pose on the path (to start a simulated arm at any clock time) |
 //! | `runtime` | (MCU builds) the shared panic → HardFault path of the board binaries |
 //! | `sim` | test doubles (feature `sim`): the simulated rig and fake encoder/PWM/pins for HIL on the host and on QEMU |
+//! | [`protocol`] | commands and telemetry over a UART: messages, frames, handler, plans (PROTOCOL.md) |
+//! | [`storage`] | settings and φ̂ in NOR flash (sequential-storage), versioned and checksummed |
 //!
 //! See `PORTING.md` for putting it on a board.
 #![cfg_attr(not(test), no_std)]
@@ -37,11 +39,13 @@ pub mod fault;
 pub mod motor;
 pub mod motors;
 pub mod pose;
+pub mod protocol;
 #[cfg(all(feature = "rt", target_os = "none"))]
 pub mod runtime;
 pub mod servo;
 #[cfg(feature = "sim")]
 pub mod sim;
+pub mod storage;
 pub mod timing;
 pub mod velocity;
 
