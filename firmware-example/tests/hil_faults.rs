@@ -188,6 +188,23 @@ fn reference(seconds: f64) -> Hil {
     r
 }
 
+/// Writes what a test measured to `<target>/tmp/hil_faults/<test>.json` (SI units), from
+/// which `cargo xtask readme` fills the README's HIL fault table and `cargo xtask test`
+/// checks it is current.
+fn record(test: &str, values: &[(&str, f64)]) {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("hil_faults");
+    let fields: Vec<String> = values.iter().map(|(k, v)| format!("\"{k}\": {v:e}")).collect();
+    let written = std::fs::create_dir_all(&dir).and_then(|()| {
+        std::fs::write(
+            dir.join(format!("{test}.json")),
+            format!("{{{}}}\n", fields.join(", ")),
+        )
+    });
+    if let Err(e) = written {
+        eprintln!("cannot record {test} in {}: {e}", dir.display());
+    }
+}
+
 const T_FAULT: f64 = 10.0;
 const K_FAULT: u32 = 100_000;
 
@@ -200,6 +217,7 @@ fn encoder_noise_of_five_counts_keeps_the_arm_within_0_7_mm() {
     h.run(20.0, |_, _| {});
     let e = h.max_error(10.0, 20.0);
     eprintln!("HIL noise ±5 counts: max|e| 10-20 s = {:.3} mm", e * 1e3);
+    record("encoder_noise", &[("max_error_m", e)]);
     assert_eq!(h.servo.state(), State::Armed);
     // The noise never looks like a corrupt frame to the plausibility check.
     assert_eq!(h.servo.counters().dropped_frames, 0);
@@ -228,6 +246,10 @@ fn a_burst_of_dropped_frames_moves_the_arm_less_than_10_um() {
         "HIL {n} dropped frames: deviation from the fault-free arm {:.2} µm in 0.1 s, {:.2} µm in 2 s",
         during * 1e6,
         after * 1e6
+    );
+    record(
+        "dropped_frames",
+        &[("deviation_0_1_s_m", during), ("deviation_2_s_m", after)],
     );
     assert_eq!(
         (h.servo.state(), h.servo.counters().dropped_frames),
@@ -268,6 +290,10 @@ fn a_corrupt_frame_is_dropped_by_the_plausibility_check() {
         checked * 1e6,
         unchecked * 1e3
     );
+    record(
+        "corrupt_frame",
+        &[("deviation_m", checked), ("deviation_unchecked_m", unchecked)],
+    );
     assert_eq!(u.servo.counters().dropped_frames, 0);
     assert!(checked < 30e-6, "{checked} m");
     assert!(unchecked > 10e-3, "{unchecked} m");
@@ -293,6 +319,10 @@ fn an_encoder_that_jumps_for_good_is_lost_within_five_ticks() {
         })
     ));
     let ticks = ((safe - T_FAULT) / DT).round() as u32;
+    record(
+        "encoder_jumps",
+        &[("ticks", f64::from(ticks)), ("seconds", safe - T_FAULT)],
+    );
     assert_eq!(ticks, u32::from(h.servo.config().max_consecutive_bad_frames));
 }
 
@@ -327,6 +357,12 @@ fn a_stuck_encoder_on_joint_1_or_3_stalls_the_drive_and_trips_within_the_bound()
             joint + 1,
             error * 1e3
         );
+        if let Some(s) = safe {
+            record(
+                &format!("stuck_joint{}_noise{noise}", joint + 1),
+                &[("safe_after_s", s), ("max_error_m", error)],
+            );
+        }
         assert_eq!(fault, Some(Fault::Stalled { joint: joint as u8 }));
         assert_eq!(fault.map(|f| f.code()), Some(0x0600 | joint as u16));
         let safe = safe.expect("safe state");
@@ -352,6 +388,14 @@ fn a_payload_step_at_25_s_stays_within_5_mm_and_is_back_within_1_mm_in_2_5_s() {
         "HIL 1 kg payload at 25 s: max|e| {:.2} mm, within 1 mm after {back:.2} s, max|e| 30-35 s {:.3} mm",
         peak * 1e3,
         settled * 1e3
+    );
+    record(
+        "payload",
+        &[
+            ("peak_m", peak),
+            ("back_within_1_mm_s", back),
+            ("max_error_30_35_s_m", settled),
+        ],
     );
     assert_eq!(h.servo.state(), State::Armed);
     assert!(h.max_error(20.0, 25.0) < 0.3e-3);
@@ -383,6 +427,15 @@ fn a_drive_current_limit_below_the_holding_torque_clips_without_a_fault_and_reco
         "HIL 8 A foldback 15-15.2 s: {clipped} ticks clipped, max|e| {:.1} mm, {:.2} mm after 16 s, within 1 mm {back:.2} s after",
         peak * 1e3,
         after * 1e3
+    );
+    record(
+        "current_limit",
+        &[
+            ("ticks_clipped", clipped as f64),
+            ("peak_m", peak),
+            ("max_error_after_16_s_m", after),
+            ("back_within_1_mm_s", back),
+        ],
     );
     assert_eq!(h.servo.state(), State::Armed);
     // The drive clipped on (nearly) every tick of the window, and never wrote more than 8 A.

@@ -2,12 +2,16 @@
 //!
 //! - `test`  — every check of the project (the README's test command; CI runs it)
 //! - `qemu`  — the firmware's closed loop on an emulated Cortex-M4F
-//! - `bench` — exact instruction counts on emulated Cortex-M4F/M7 and host benchmarks
+//! - `bench` — exact instruction counts on emulated Cortex-M4F/M7, cycle estimates, host benchmarks
+//! - `readme` — runs the measuring commands and rewrites the generated sections of the docs
 //!
 //! Each task does its own set-up on a fresh machine (rustup target, qemu-system-arm, …).
 
 mod bench;
+mod emulator;
+mod generated;
 mod qemu;
+mod readme;
 mod setup;
 mod test;
 
@@ -23,13 +27,15 @@ fn main() -> ExitCode {
         "test" => test::run(rest),
         "qemu" => qemu::run(rest),
         "bench" => bench::run(rest),
+        "readme" => generated::run(rest),
         "help" | "--help" | "-h" => {
-            println!("usage: cargo xtask <test|qemu|bench> [options]");
+            println!("usage: cargo xtask <test|qemu|bench|readme> [options]");
             println!(
                 "  test   run every check (fmt, clippy, tests, doc tests, no_std build, QEMU closed loop)"
             );
             println!("  qemu   run the firmware closed loop on QEMU mps2-an386 (Cortex-M4F)");
-            println!("  bench  instruction counts on QEMU Cortex-M4F/M7 + host benchmarks");
+            println!("  bench  instruction counts on QEMU Cortex-M4F/M7, STM32F405 cycle estimates, host benchmarks");
+            println!("  readme run the measuring commands and rewrite the docs' generated sections");
             return ExitCode::SUCCESS;
         }
         other => Err(format!("unknown task `{other}`; try `cargo xtask help`")),

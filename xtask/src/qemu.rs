@@ -5,11 +5,10 @@
 //! is deterministic), decodes its defmt output with `defmt-print`, and ends with
 //! `qemu closed loop: max|e| 10-20 s = <value> mm, faults = <n>`.
 
-use crate::setup::{cargo, describe, ensure_defmt_print, ensure_qemu, ensure_thumb_target, root, run as sh};
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
-use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use crate::emulator::Qemu;
+use crate::setup::{cargo, ensure_defmt_print, ensure_qemu, ensure_thumb_target, run as sh, target_dir};
+use serde::{Deserialize, Serialize};
+use std::time::Duration;
 
 const TARGET: &str = "thumbv7em-none-eabihf";
 const BIN: &str = "qemu-closed-loop";
@@ -22,7 +21,7 @@ pub const MAX_ERROR_BOUND_MM: f64 = 1.0;
 const WALL_LIMIT: Duration = Duration::from_secs(300);
 
 /// The numbers of the `RESULT` line.
-#[derive(Debug, Default, Clone, PartialEq)]
+#[derive(Debug, Default, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Outcome {
     pub max_error_mm: f64,
     pub faults: u64,
@@ -75,88 +74,44 @@ pub fn closed_loop() -> Result<Outcome, String> {
         ])
         .args(["--target", TARGET, "--release"])
         .env("DEFMT_LOG", "info"))?;
-    let target_dir = std::env::var_os("CARGO_TARGET_DIR")
-        .map(std::path::PathBuf::from)
-        .map(|d| if d.is_absolute() { d } else { root().join(d) })
-        .unwrap_or_else(|| root().join("target"));
-    let elf = target_dir.join(TARGET).join("release").join(BIN);
-
-    let mut qemu = Command::new("qemu-system-arm");
-    qemu.args([
-        "-M",
-        "mps2-an386",
-        "-nographic",
-        "-monitor",
-        "none",
-        "-serial",
-        "none",
-    ])
-    .args(["-semihosting-config", "enable=on,target=native"])
-    .args(["-icount", &format!("shift={ICOUNT_SHIFT},align=off,sleep=off")])
-    .arg("-kernel")
-    .arg(&elf)
-    .stdin(Stdio::null())
-    .stdout(Stdio::piped());
-    eprintln!("+ {} | defmt-print -e {}", describe(&qemu), elf.display());
-    let started = Instant::now();
-    let mut qemu = qemu
-        .spawn()
-        .map_err(|e| format!("cannot start qemu-system-arm: {e}"))?;
-    let qemu_out = qemu.stdout.take().ok_or("no stdout from QEMU")?;
-    let mut decoder = Command::new("defmt-print")
-        .arg("-e")
-        .arg(&elf)
-        .stdin(qemu_out)
-        .stdout(Stdio::piped())
-        .spawn()
-        .map_err(|e| format!("cannot start defmt-print: {e}"))?;
-    let decoded = decoder.stdout.take().ok_or("no stdout from defmt-print")?;
-
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(decoded).lines().map_while(Result::ok) {
-            if tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    let mut result = None;
+    let elf = target_dir().join(TARGET).join("release").join(BIN);
     let mut errors = Vec::new();
-    loop {
-        match rx.recv_timeout(Duration::from_millis(200)) {
-            Ok(line) => {
-                eprintln!("  {line}");
-                if let Some(pos) = line.find("RESULT ") {
-                    result = Some(line[pos..].to_string());
-                } else if line.contains("ERROR") {
-                    errors.push(line);
-                }
-            }
-            Err(mpsc::RecvTimeoutError::Disconnected) => break,
-            Err(mpsc::RecvTimeoutError::Timeout) => {
-                if started.elapsed() > WALL_LIMIT {
-                    let _ = qemu.kill();
-                    let _ = decoder.kill();
-                    return Err(format!(
-                        "QEMU still running after {} s: killed",
-                        WALL_LIMIT.as_secs()
-                    ));
-                }
-            }
+    let finished = Qemu {
+        machine: "mps2-an386",
+        kernel: &elf,
+        icount_shift: Some(ICOUNT_SHIFT),
+        args: &[],
+        extra: &[],
+        defmt: true,
+        wall_limit: WALL_LIMIT,
+    }
+    .run(&mut |line| {
+        eprintln!("  {line}");
+        if !line.contains("RESULT ") && line.contains("ERROR") {
+            errors.push(line.to_string());
         }
-    }
-    let status = qemu.wait().map_err(|e| format!("waiting for QEMU: {e}"))?;
-    let _ = decoder.wait();
-    let wall = started.elapsed().as_secs_f64();
-    if !status.success() {
-        return Err(format!(
-            "the firmware exited with {status} (semihosting exit status); errors: {errors:?}"
-        ));
-    }
-    let line = result.ok_or("the firmware printed no RESULT line")?;
+    })
+    .map_err(|e| format!("{e}\nerrors: {errors:?}"))?;
+    let line = finished
+        .lines
+        .iter()
+        .rev()
+        .find_map(|l| l.find("RESULT ").map(|pos| l[pos..].to_string()))
+        .ok_or("the firmware printed no RESULT line")?;
     let mut outcome = parse(&line)?;
-    outcome.wall_seconds = wall;
+    outcome.wall_seconds = finished.wall_seconds;
+    let path = outcome_path();
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    }
+    let text = serde_json::to_string_pretty(&outcome).map_err(|e| e.to_string())?;
+    std::fs::write(&path, text + "\n").map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     Ok(outcome)
+}
+
+/// The last closed loop's numbers, for the README's generated sections.
+pub fn outcome_path() -> std::path::PathBuf {
+    target_dir().join("qemu").join("closed-loop.json")
 }
 
 fn summary(o: &Outcome) -> String {
@@ -210,7 +165,7 @@ pub fn thumb_builds() -> Result<(), String> {
 /// Part of `cargo xtask test`: the MCU builds, then the closed loop must track (max|e| after
 /// 10 s below [`MAX_ERROR_BOUND_MM`]) with no fault, every injected bad frame dropped, every
 /// step run and no simulation overrun.
-pub fn check_in_test() -> Result<(), String> {
+pub fn check_in_test() -> Result<Outcome, String> {
     thumb_builds()?;
     let o = closed_loop()?;
     println!("{} ({:.1} s wall)", summary(&o), o.wall_seconds);
@@ -242,7 +197,7 @@ pub fn check_in_test() -> Result<(), String> {
         ));
     }
     if problems.is_empty() {
-        Ok(())
+        Ok(o)
     } else {
         Err(format!("QEMU closed loop failed: {}", problems.join("; ")))
     }

@@ -2,6 +2,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::OnceLock;
 
 /// The workspace root (xtask lives one level below it).
 pub fn root() -> PathBuf {
@@ -9,6 +10,32 @@ pub fn root() -> PathBuf {
         .parent()
         .map(Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// Cargo's target directory: `CARGO_TARGET_DIR` if set (relative to the workspace root),
+/// otherwise what `cargo metadata` says (which also honours `build.target-dir` in a config
+/// file), otherwise `<root>/target`. Every path under `target/` in the xtask comes from here.
+pub fn target_dir() -> PathBuf {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        if let Some(d) = std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from) {
+            return if d.is_absolute() { d } else { root().join(d) };
+        }
+        let metadata = cargo()
+            .args(["metadata", "--format-version", "1", "--no-deps"])
+            .current_dir(root())
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .and_then(|o| serde_json::from_slice::<serde_json::Value>(&o.stdout).ok());
+        metadata
+            .as_ref()
+            .and_then(|m| m.get("target_directory"))
+            .and_then(|d| d.as_str())
+            .map(PathBuf::from)
+            .unwrap_or_else(|| root().join("target"))
+    })
+    .clone()
 }
 
 /// Runs a command in the workspace root, echoing it; an error if it fails.

@@ -40,9 +40,24 @@ pub fn run_all() -> Result<(), String> {
     if std::env::var_os("PROPTEST_RNG_SEED").is_none() {
         test.env("PROPTEST_RNG_SEED", "20261213");
     }
+    // The HIL fault tests record what they measure there; start from nothing so that a
+    // stale file cannot pass for a fresh measurement.
+    let _ = std::fs::remove_dir_all(crate::setup::target_dir().join("tmp").join("hil_faults"));
     sh(&mut test)?;
     crate::qemu::check_in_test()?;
     crate::bench::check_in_test()?;
+    // The generated sections: the runs above produced the bench, QEMU and HIL numbers; the
+    // host-sim commands the checked sections quote run once here.
+    use crate::generated::{self, Source};
+    for source in generated::sources_in_use()? {
+        if matches!(
+            source,
+            Source::Paper | Source::Stability | Source::Sweep | Source::Robustness
+        ) {
+            source.produce()?;
+        }
+    }
+    generated::check(&generated::Inputs::load())?;
     Ok(())
 }
 

@@ -4,8 +4,18 @@
 //! `bench <version> counter=<systick|dwt>`, then
 //! `cal <name> <t0> <t1> <stack_bytes> <expected_instructions> <expected_stack_bytes>`,
 //! `case <function> <state> <t0> <t1> <t0'> <t1'> <stack_bytes>` (two timed runs),
-//! `tau <function> <state> <f32 bits ×3> <f64 bits ×3>`, `ram <what> <bytes>`, `end`.
+//! `tau <function> <state> <f32 bits ×3> <f64 bits ×3>`, `ram <what> <bytes>`,
+//! `const <name> <f32 bits>` (a constant of the core the report quotes), `end`.
 //! Counter values are raw: SysTick counts down, DWT CYCCNT counts up.
+//!
+//! Started with the semihosting argument `profile` (QEMU `-semihosting-config
+//! …,arg=cortex-m-bench,arg=profile`), the same binary runs the same sequence, but the
+//! harness calls each measured function through [`harness::profile_call`] instead of between
+//! counter reads, and skips the stack probe: under QEMU `-singlestep -d exec,nochain` that
+//! gives the instruction trace `cargo xtask bench` turns into cycle estimates and the servo
+//! loop's breakdown. Being the same binary, the traced code is the measured code (the xtask
+//! checks each traced call against the measured count); the printed readings of that run
+//! mean nothing.
 
 mod harness;
 mod servo;
@@ -15,6 +25,7 @@ use controller_core::linalg::pseudo_inverse::PseudoInverse;
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::regressor::Regressor;
 use controller_core::model::trig::JointTrig;
+use controller_core::scalar::{SIN_COS_F32_MAX_ERROR, SIN_COS_F32_RANGE};
 use controller_core::{
     AnySubTask, Controller, ControllerConfig, DesiredSample, ParameterVector, StepError, StepOutput,
 };
@@ -278,7 +289,7 @@ fn measure(
     setup(c)?;
     let [b0, b1] = counter.timed(function, raw);
     setup(c)?;
-    let stack = harness::stack_high_water(function, raw);
+    let stack = harness::stack_high_water(counter, function, raw);
     let (key, suffix) = report_key(key, state);
     hprintln!(
         "case {}{} {} {} {} {} {} {}",
@@ -294,25 +305,25 @@ fn measure(
     Ok(())
 }
 
+/// Whether the semihosting command line asks for the profile run.
+fn profile_requested() -> bool {
+    let mut buf = [0u8; 64];
+    // SAFETY: SYS_GET_CMDLINE writes at most `buf.len() - 1` bytes (NUL-terminated) into `buf`.
+    let status = unsafe { cortex_m_semihosting::syscall!(GET_CMDLINE, buf.as_mut_ptr(), buf.len() - 1) };
+    status == 0 && buf.split(|b| *b == b' ' || *b == 0).any(|w| w == b"profile")
+}
+
 fn run() -> Result<(), &'static str> {
-    let counter = Counter::start();
-    if cfg!(feature = "profile") {
-        let mut c = new_ctx().ok_or("controller configuration rejected")?;
-        let raw = (&raw mut c).cast::<c_void>();
-        for (i, _) in STATES.iter().enumerate() {
-            prepare(&mut c, i);
-            for _ in 0..25 {
-                // SAFETY: `raw` points to `c`, which lives across the call.
-                unsafe { bench_adaptive_step(raw) };
-            }
-        }
-        hprintln!("end");
-        return Ok(());
-    }
+    let counter = Counter::start(profile_requested());
     hprintln!("bench 1 counter={}", counter.name());
+    hprintln!(
+        "const sin_cos_f32_max_error {:08x}",
+        SIN_COS_F32_MAX_ERROR.to_bits()
+    );
+    hprintln!("const sin_cos_f32_range {:08x}", SIN_COS_F32_RANGE.to_bits());
     for cal in harness::CALIBRATION {
         let [t0, t1] = counter.timed(cal.function, core::ptr::null_mut());
-        let stack = harness::stack_high_water(cal.function, core::ptr::null_mut());
+        let stack = harness::stack_high_water(&counter, cal.function, core::ptr::null_mut());
         hprintln!(
             "cal {} {} {} {} {} {}",
             cal.name,

@@ -25,20 +25,39 @@ pub struct Torque {
     pub tau64: [f64; 3],
 }
 
+/// One known sequence of the harness validation.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Calibration {
+    pub name: String,
+    pub instructions: u64,
+    pub expected_instructions: u64,
+    pub stack_bytes: u64,
+    pub expected_stack_bytes: u64,
+}
+
+/// An entry the firmware could not measure, with its reason.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Missing {
+    pub key: String,
+    pub why: String,
+}
+
 /// A validated run of the firmware on one machine.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Run {
     /// Instructions of the fixed call overhead that were subtracted.
     pub overhead: u64,
-    /// Calibration name → (measured instructions, expected, measured stack, expected).
-    pub calibration: Vec<(String, u64, u64, u64, u64)>,
+    /// The harness validation, in the firmware's order.
+    pub calibration: Vec<Calibration>,
     /// Function → samples in state order (insertion order of functions kept separately).
     pub functions: BTreeMap<String, Vec<Sample>>,
     pub order: Vec<String>,
     pub torques: Vec<Torque>,
     pub ram: BTreeMap<String, u64>,
     /// Entries the firmware could not measure, with its reason.
-    pub missing: Vec<(String, String)>,
+    pub missing: Vec<Missing>,
+    /// Constants of the core the firmware printed (`const <name> <f32 bits>`).
+    pub constants: BTreeMap<String, f32>,
 }
 
 impl Run {
@@ -136,7 +155,13 @@ pub fn parse(output: &str) -> Result<Run, String> {
                          measured, {want_i} / {want_s} B known"
                     ));
                 }
-                run.calibration.push((name, got, want_i, stack, want_s));
+                run.calibration.push(Calibration {
+                    name,
+                    instructions: got,
+                    expected_instructions: want_i,
+                    stack_bytes: stack,
+                    expected_stack_bytes: want_s,
+                });
             }
             Some("case") => {
                 let d = direction.ok_or("`case` before the header")?;
@@ -201,7 +226,21 @@ pub fn parse(output: &str) -> Result<Run, String> {
                     .next()
                     .ok_or_else(|| format!("malformed line `{line}`"))?
                     .to_string();
-                run.missing.push((name, f.collect::<Vec<_>>().join(" ")));
+                run.missing.push(Missing {
+                    key: name,
+                    why: f.collect::<Vec<_>>().join(" "),
+                });
+            }
+            Some("const") => {
+                let name = f
+                    .next()
+                    .ok_or_else(|| format!("malformed line `{line}`"))?
+                    .to_string();
+                let bits = f
+                    .next()
+                    .and_then(|h| u32::from_str_radix(h, 16).ok())
+                    .ok_or_else(|| format!("malformed line `{line}`"))?;
+                run.constants.insert(name, f32::from_bits(bits));
             }
             Some("error") => return Err(format!("the firmware reported: {line}")),
             Some("end") => ended = true,
@@ -239,6 +278,7 @@ mod tests {
     use super::*;
 
     const GOOD: &str = "bench 1 counter=systick
+const sin_cos_f32_max_error 33d6bf95
 cal empty 16765543 16765466 0 1 0
 cal nop10 15790772 15790439 0 11 0
 cal nop100 14815335 14812698 0 101 0
@@ -260,6 +300,7 @@ end
         assert_eq!(r.max("joint_trig"), Some((167, 140)));
         assert_eq!(r.functions["joint_trig"][0].instructions, 164);
         assert_eq!(r.ram.get("controller"), Some(&368));
+        assert_eq!(r.constants.get("sin_cos_f32_max_error"), Some(&1.0e-7));
         let e = relative_error(&r.torques[0]);
         assert!(e < 1e-4 && e > 0.0, "{e}");
     }

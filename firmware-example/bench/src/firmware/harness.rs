@@ -10,13 +10,16 @@ pub type Bench = unsafe extern "C" fn(*mut c_void);
 /// The free-running counter of this build.
 pub struct Counter {
     address: usize,
+    /// The profile run (no counter reads: each function is called once for the trace).
+    pub profile: bool,
 }
 
 #[cfg(not(feature = "stm32f405"))]
 impl Counter {
     /// SysTick at the processor clock, reload 2²⁴ − 1, no interrupt. Under QEMU
     /// `-icount shift=10` it ticks 25.6 times per instruction (down-counting, 24 bits).
-    pub fn start() -> Self {
+    /// `profile`: the profile run (see [`Counter::timed`]).
+    pub fn start(profile: bool) -> Self {
         const SYST_CSR: *mut u32 = 0xE000_E010 as *mut u32;
         const SYST_RVR: *mut u32 = 0xE000_E014 as *mut u32;
         const SYST_CVR: *mut u32 = 0xE000_E018 as *mut u32;
@@ -26,7 +29,10 @@ impl Counter {
             SYST_CVR.write_volatile(0);
             SYST_CSR.write_volatile(0b101);
         }
-        Self { address: 0xE000_E018 }
+        Self {
+            address: 0xE000_E018,
+            profile,
+        }
     }
 
     /// Name printed in the header.
@@ -38,12 +44,16 @@ impl Counter {
 #[cfg(feature = "stm32f405")]
 impl Counter {
     /// DWT CYCCNT (the processor's cycle counter; QEMU does not implement it).
-    pub fn start() -> Self {
+    /// `profile`: the profile run (see [`Counter::timed`]).
+    pub fn start(profile: bool) -> Self {
         if let Some(mut p) = cortex_m::Peripherals::take() {
             p.DCB.enable_trace();
             p.DWT.enable_cycle_counter();
         }
-        Self { address: 0xE000_1004 }
+        Self {
+            address: 0xE000_1004,
+            profile,
+        }
     }
 
     /// Name printed in the header.
@@ -53,8 +63,13 @@ impl Counter {
 }
 
 impl Counter {
-    /// The raw counter values read just before and just after `f(ctx)`.
+    /// The raw counter values read just before and just after `f(ctx)`. In the profile run:
+    /// `f(ctx)` through [`profile_call`] alone, and zeros.
     pub fn timed(&self, f: Bench, ctx: *mut c_void) -> [u32; 2] {
+        if self.profile {
+            profile_call(f, ctx);
+            return [0, 0];
+        }
         let mut out = [0u32; 2];
         // SAFETY: `timed_call` only calls `f(ctx)` and writes two words to `out`; the
         // counter address is a readable memory-mapped register.
@@ -83,12 +98,34 @@ unsafe extern "C" fn timed_call(f: Bench, ctx: *mut c_void, out: *mut u32, count
     )
 }
 
+/// Calls `f(ctx)` and nothing else, for the instruction trace of the profile run: the trace
+/// of `f` runs from its entry to the instruction after this function's `blx`.
+pub fn profile_call(f: Bench, ctx: *mut c_void) {
+    // SAFETY: `profile_trampoline` only calls `f(ctx)`.
+    unsafe { profile_trampoline(f, ctx) }
+}
+
+#[unsafe(naked)]
+unsafe extern "C" fn profile_trampoline(f: Bench, ctx: *mut c_void) {
+    naked_asm!(
+        "push {{r4, lr}}",
+        "mov r4, r0",
+        "mov r0, r1",
+        "blx r4",
+        "pop {{r4, pc}}",
+    )
+}
+
 /// Size of the painted window below SP, bytes.
 pub const STACK_WINDOW: u32 = 16 * 1024;
 
 /// Bytes of stack `f(ctx)` used: the distance from SP at the call to the lowest word of
 /// the painted window that was overwritten. `STACK_WINDOW` means the window overflowed.
-pub fn stack_high_water(f: Bench, ctx: *mut c_void) -> u32 {
+/// In the profile run (`counter.profile`) it does not call `f` and returns 0.
+pub fn stack_high_water(counter: &Counter, f: Bench, ctx: *mut c_void) -> u32 {
+    if counter.profile {
+        return 0;
+    }
     // SAFETY: the window lies in the stack region below the current SP (which has MiBs of
     // RAM free below it in this firmware); `stack_probe` restores every register it uses.
     unsafe { stack_probe(f, ctx, STACK_WINDOW) }

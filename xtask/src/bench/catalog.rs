@@ -1,0 +1,204 @@
+//! What the bench measures: the machines, the functions (report key, firmware symbol, what
+//! it is), the steps the hidden-cost checks apply to, and issue 5's goals.
+
+/// A QEMU machine the bench firmware runs on.
+pub struct Machine {
+    /// Key in `cortex-m.json` and the tracker file.
+    pub key: &'static str,
+    /// QEMU `-M` name.
+    pub qemu: &'static str,
+    /// Column heading.
+    pub name: &'static str,
+}
+
+/// A measured function.
+pub struct Function {
+    /// Report key (the firmware's `case` name; `_damped` for the damping-zone state).
+    pub key: &'static str,
+    /// The firmware's `#[no_mangle]` wrapper.
+    pub symbol: &'static str,
+    /// What it measures, for the report.
+    pub what: &'static str,
+}
+
+/// An instruction and stack goal (M4F).
+pub struct Goal {
+    pub key: &'static str,
+    pub instructions: u64,
+    pub stack_bytes: u64,
+}
+
+pub const MACHINES: [Machine; 2] = [
+    Machine {
+        key: "cortex-m4f",
+        qemu: "mps2-an386",
+        name: "Cortex-M4F (mps2-an386)",
+    },
+    Machine {
+        key: "cortex-m7",
+        qemu: "mps2-an500",
+        name: "Cortex-M7 (mps2-an500)",
+    },
+];
+
+const fn f(key: &'static str, symbol: &'static str, what: &'static str) -> Function {
+    Function { key, symbol, what }
+}
+
+/// Every key must be in the JSON.
+pub const FUNCTIONS: [Function; 18] = [
+    f(
+        "joint_trig",
+        "bench_joint_trig",
+        "sin/cos of the three joint angles (`JointTrig::new`)",
+    ),
+    f(
+        "joint_trig_libm",
+        "bench_joint_trig_libm",
+        "the same with the `libm` crate's `sinf`/`cosf` (lever comparison)",
+    ),
+    f(
+        "joint_trig_micromath",
+        "bench_joint_trig_micromath",
+        "the same with `micromath`'s `sin`/`cos` (lever comparison; max error 1.1e-3)",
+    ),
+    f(
+        "kinematics",
+        "bench_kinematics",
+        "kinematics + Jacobian + J̇ (`Kinematics::new`)",
+    ),
+    f(
+        "pseudo_inverse",
+        "bench_pseudo_inverse",
+        "pseudo-inverse + projector applied to J_sᵀ (`PseudoInverse::new` + `project`)",
+    ),
+    f(
+        "pseudo_inverse_projector_matrix",
+        "bench_pseudo_inverse_projector_matrix",
+        "pseudo-inverse + projector formed as a 3×3 matrix (`new` + `projector`)",
+    ),
+    f(
+        "regressor",
+        "bench_regressor",
+        "regressor + Yφ + Yᵀr (`Regressor::new`, `times`, `transpose_times`)",
+    ),
+    f(
+        "control_law",
+        "bench_control_law",
+        "the pure law, adaptive with sub-task (`control::law::evaluate`)",
+    ),
+    f(
+        "emk_step",
+        "bench_emk_step",
+        "exact-model `Controller::step`, sub-task θ₂ → 1 (asymptotic law)",
+    ),
+    f(
+        "emk_step_no_subtask",
+        "bench_emk_step_no_subtask",
+        "exact-model `Controller::step`, `NullSpaceLaw::None`",
+    ),
+    f(
+        "adaptive_step",
+        "bench_adaptive_step",
+        "adaptive `Controller::step` (`paper_adaptive(1e-4)`), sub-task θ₂ → 1",
+    ),
+    f(
+        "adaptive_step_no_subtask",
+        "bench_adaptive_step_no_subtask",
+        "adaptive `Controller::step`, `NullSpaceLaw::None`",
+    ),
+    f(
+        "servo_loop_iteration",
+        "bench_servo_loop_iteration",
+        "firmware-example's whole servo-loop iteration (`ServoLoop::tick_timed`: 3 AS5047P reads, \
+         observers, trajectory, step, 3 motor outputs) over in-memory SPI/PWM/pins, 10 kHz",
+    ),
+    f(
+        "emk_step_damped",
+        "bench_emk_step",
+        "`emk_step` in the damping zone (θ = (0.3, 0.05, 0.04), det JJᵀ < ε)",
+    ),
+    f(
+        "emk_step_no_subtask_damped",
+        "bench_emk_step_no_subtask",
+        "`emk_step_no_subtask` in the damping zone",
+    ),
+    f(
+        "adaptive_step_damped",
+        "bench_adaptive_step",
+        "`adaptive_step` in the damping zone",
+    ),
+    f(
+        "adaptive_step_no_subtask_damped",
+        "bench_adaptive_step_no_subtask",
+        "`adaptive_step_no_subtask` in the damping zone",
+    ),
+    f(
+        "servo_loop_iteration_damped",
+        "bench_servo_loop_iteration",
+        "`servo_loop_iteration` in the damping zone",
+    ),
+];
+
+/// The step functions that must reach neither f64 soft-float code nor a panic.
+pub const STEP_KEYS: [&str; 4] = [
+    "emk_step",
+    "emk_step_no_subtask",
+    "adaptive_step",
+    "adaptive_step_no_subtask",
+];
+
+/// Issue 5's goals (M4F).
+pub const GOALS: [Goal; 4] = [
+    Goal {
+        key: "emk_step",
+        instructions: 480,
+        stack_bytes: 256,
+    },
+    Goal {
+        key: "adaptive_step",
+        instructions: 550,
+        stack_bytes: 256,
+    },
+    Goal {
+        key: "emk_step_damped",
+        instructions: 480,
+        stack_bytes: 256,
+    },
+    Goal {
+        key: "adaptive_step_damped",
+        instructions: 550,
+        stack_bytes: 256,
+    },
+];
+
+/// Number of benchmark states the issue names (the accuracy goal applies to them); the one
+/// after them is the damping-zone state.
+pub const REQUIRED_STATES: usize = 3;
+
+/// The report key of a function measured at `state` (the firmware's `report_key`): the
+/// steps and the servo loop get `_damped` at the damping-zone state.
+pub fn key_at_state(symbol_key: &str, state: usize) -> String {
+    let damped = FUNCTIONS.iter().any(|f| f.key == format!("{symbol_key}_damped"));
+    if state >= REQUIRED_STATES && damped {
+        format!("{symbol_key}_damped")
+    } else {
+        symbol_key.to_string()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn damped_keys_follow_the_firmware() {
+        assert_eq!(key_at_state("emk_step", 3), "emk_step_damped");
+        assert_eq!(key_at_state("emk_step", 0), "emk_step");
+        assert_eq!(key_at_state("pseudo_inverse", 3), "pseudo_inverse");
+        assert_eq!(
+            key_at_state("servo_loop_iteration", 3),
+            "servo_loop_iteration_damped"
+        );
+    }
+}
