@@ -368,6 +368,40 @@ fn normalise(body: &str) -> String {
     b
 }
 
+/// The generator of section `name` in `file`.
+fn generator_of(file: &str, name: &str) -> Result<&'static Generator, String> {
+    generator(name)
+        .ok_or_else(|| format!("{file}: section `{name}` has no generator (xtask/src/generated.rs)"))
+}
+
+fn render(file: &str, g: &Generator, inputs: &Inputs) -> Result<String, String> {
+    (g.render)(inputs, g.name)
+        .map(|b| normalise(&b))
+        .map_err(|e| format!("{file}, section `{}`: {e}", g.name))
+}
+
+/// The checked sections of `text` (the file `file`) that differ from what `inputs` render,
+/// each as a message naming the file and section, with the difference.
+pub fn stale_sections(file: &str, text: &str, inputs: &Inputs) -> Result<Vec<String>, String> {
+    let mut stale = Vec::new();
+    for s in sections(text).map_err(|e| format!("{file}: {e}"))? {
+        let gen = generator_of(file, &s.name)?;
+        if !gen.checked {
+            continue;
+        }
+        let body = render(file, gen, inputs)?;
+        if normalise(&s.body) != body {
+            stale.push(format!(
+                "{file}: generated section `{}` no longer matches what the code measures \
+                 (run `cargo xtask readme` and commit):\n{}",
+                s.name,
+                difference(&s.body, &body)
+            ));
+        }
+    }
+    Ok(stale)
+}
+
 /// Renders the sections of every file whose generator's source is in `sources` (all when
 /// `None`); with `write`, rewrites the files, otherwise compares the checked sections and
 /// returns each stale one as an error message with its difference.
@@ -378,39 +412,21 @@ pub fn update(inputs: &Inputs, sources: Option<&[Source]>, write: bool) -> Resul
         let Ok(text) = std::fs::read_to_string(&path) else {
             continue;
         };
-        let found = sections(&text).map_err(|e| format!("{file}: {e}"))?;
+        if !write {
+            stale.extend(stale_sections(file, &text, inputs)?);
+            continue;
+        }
         let mut new = BTreeMap::new();
-        for s in &found {
-            let gen = generator(&s.name).ok_or_else(|| {
-                format!(
-                    "{file}: section `{}` has no generator (xtask/src/generated.rs)",
-                    s.name
-                )
-            })?;
-            if sources.is_some_and(|list| !list.contains(&gen.source)) || (!write && !gen.checked) {
-                continue;
-            }
-            let body = normalise(
-                &(gen.render)(inputs, &s.name).map_err(|e| format!("{file}, section `{}`: {e}", s.name))?,
-            );
-            if write {
-                new.insert(s.name.clone(), body);
-            } else if normalise(&s.body) != body {
-                stale.push(format!(
-                    "{file}: generated section `{}` no longer matches what the code measures \
-                     (run `cargo xtask readme` and commit):\n{}",
-                    s.name,
-                    difference(&s.body, &body)
-                ));
+        for s in sections(&text).map_err(|e| format!("{file}: {e}"))? {
+            let gen = generator_of(file, &s.name)?;
+            if sources.is_none_or(|list| list.contains(&gen.source)) {
+                new.insert(s.name.clone(), render(file, gen, inputs)?);
             }
         }
-        if write && !new.is_empty() {
-            let updated = splice(&text, &new)?;
-            if updated != text {
-                std::fs::write(&path, updated)
-                    .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
-                eprintln!("updated {file}");
-            }
+        let updated = splice(&text, &new)?;
+        if updated != text {
+            std::fs::write(&path, updated).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+            eprintln!("updated {file}");
         }
     }
     Ok(stale)
@@ -541,6 +557,68 @@ mod tests {
     fn a_stale_section_shows_its_difference() {
         let d = difference("| a | 827 |\n| b | 1 |\n", "| a | 826 |\n| b | 1 |\n");
         assert!(d.contains("-| a | 827 |") && d.contains("+| a | 826 |"), "{d}");
+    }
+
+    /// The check `cargo xtask test` runs: a section rendered from the measurements passes,
+    /// the same section with one number changed by hand fails, naming it and the change.
+    #[test]
+    fn a_hand_edited_number_fails_the_check() {
+        let mut inputs = Inputs::default();
+        for (test, v) in [
+            ("encoder_noise", r#"{"max_error_m": 4.4e-4}"#),
+            (
+                "dropped_frames",
+                r#"{"deviation_0_1_s_m": 2.6e-7, "deviation_2_s_m": 3.0e-6}"#,
+            ),
+            (
+                "corrupt_frame",
+                r#"{"deviation_m": 1.4e-5, "deviation_unchecked_m": 3.08e-2}"#,
+            ),
+            ("encoder_jumps", r#"{"ticks": 5, "seconds": 5e-4}"#),
+            (
+                "stuck_joint1_noise0",
+                r#"{"safe_after_s": 0.397, "max_error_m": 0.56}"#,
+            ),
+            (
+                "stuck_joint1_noise5",
+                r#"{"safe_after_s": 0.398, "max_error_m": 0.56}"#,
+            ),
+            (
+                "stuck_joint3_noise0",
+                r#"{"safe_after_s": 1.128, "max_error_m": 0.39}"#,
+            ),
+            (
+                "payload",
+                r#"{"peak_m": 3.7e-3, "back_within_1_mm_s": 1.68, "max_error_30_35_s_m": 1.2e-4}"#,
+            ),
+            (
+                "current_limit",
+                r#"{"ticks_clipped": 1999, "peak_m": 3.71e-2, "max_error_after_16_s_m": 1.0e-3, "back_within_1_mm_s": 4.77}"#,
+            ),
+        ] {
+            inputs.hil.insert(test.into(), serde_json::from_str(v).unwrap());
+        }
+        let body = crate::readme::hil_faults(&inputs, "hil-faults").unwrap();
+        let doc =
+            format!("# HIL\n<!-- generated: hil-faults -->\n{body}<!-- end generated: hil-faults -->\n");
+        assert!(stale_sections("X.md", &doc, &inputs).unwrap().is_empty());
+        let edited = doc.replace("| 0.44 mm |", "| 0.40 mm |");
+        assert_ne!(edited, doc);
+        let stale = stale_sections("X.md", &edited, &inputs).unwrap();
+        assert_eq!(stale.len(), 1);
+        assert!(
+            stale[0].contains("X.md") && stale[0].contains("`hil-faults`"),
+            "{}",
+            stale[0]
+        );
+        assert!(
+            stale[0].contains("-| encoder noise") && stale[0].contains("0.40 mm"),
+            "{}",
+            stale[0]
+        );
+        // A section nobody generates is an error, not a silent pass.
+        let unknown = "<!-- generated: nobody -->\n<!-- end generated: nobody -->\n";
+        assert!(stale_sections("X.md", unknown, &inputs).is_err());
     }
 
     #[test]
