@@ -138,6 +138,68 @@ pub fn coriolis_times<T: Real>(
     t1 * p1 + t2 * p2 + t3 * p3
 }
 
+/// Ṁ(θ, θ̇) w = Σ −pₖ sₖ (dₖ·θ̇) Aₖ w, the time derivative of M along θ̇ applied to w.
+#[inline(always)]
+pub fn inertia_rate_times<T: Real>(
+    params: &DynamicParameters<T>,
+    trig: &JointTrig<T>,
+    velocity: &Vector3<T>,
+    w: &Vector3<T>,
+) -> Vector3<T> {
+    let [p1, p2, p3] = params.p;
+    let (o2, o3) = (velocity.y, velocity.z);
+    shape1(w) * (-p1 * trig.s2 * o2)
+        + shape2(w) * (-p2 * trig.s23 * (o2 + o3))
+        + shape3(w) * (-p3 * trig.s3 * o3)
+}
+
+/// C(θ, θ̇)ᵀ w, from the Christoffel symbols themselves (not from Ṁ − C): per term,
+/// Cₖᵀw = −½ sₖ [(dₖ·θ̇) Aₖw + (θ̇ᵀAₖw) dₖ − (dₖ·w) Aₖθ̇] (the transpose of the term in the
+/// module comment). The paper's form adds (p₃s₃[θ̇]×)ᵀ w = −p₃s₃ θ̇ × w.
+pub fn coriolis_transpose_times<T: Real>(
+    params: &DynamicParameters<T>,
+    trig: &JointTrig<T>,
+    velocity: &Vector3<T>,
+    w: &Vector3<T>,
+    form: CoriolisForm,
+) -> Vector3<T> {
+    let [p1, p2, p3] = params.p;
+    // One term: (Aₖw, Aₖθ̇, dₖ, pₖsₖ) with q₁ = θ₂, q₂ = θ₂+θ₃, q₃ = θ₃.
+    let term = |a_w: Vector3<T>, a_v: Vector3<T>, d: Vector3<T>, weight: T| {
+        (a_w * d.dot(velocity) + d * velocity.dot(&a_w) - a_v * d.dot(w)) * (T::lit(-0.5) * weight)
+    };
+    let d2 = Vector3::new(T::zero(), T::one(), T::one());
+    let mut out = term(shape1(w), shape1(velocity), Vector3::y(), p1 * trig.s2)
+        + term(shape2(w), shape2(velocity), d2, p2 * trig.s23)
+        + term(shape3(w), shape3(velocity), Vector3::z(), p3 * trig.s3);
+    if form == CoriolisForm::Paper {
+        out -= velocity.cross(w) * (p3 * trig.s3);
+    }
+    out
+}
+
+/// C(θ, θ̇)ᵀ θ̇ = ½ ∂(θ̇ᵀMθ̇)/∂θ, the gradient of the kinetic energy: what the momentum
+/// observer needs. The same for both forms (the paper's extra skew term annihilates θ̇);
+/// with θ̇ᵀA₁θ̇ = 2ω₁ω₁₂, θ̇ᵀA₂θ̇ = 2ω₁ω₁₂₃, θ̇ᵀA₃θ̇ = 2ω₁₂ω₁₂₃ it is
+/// −(0, p₁s₂ω₁ω₁₂ + p₂s₂₃ω₁ω₁₂₃, p₂s₂₃ω₁ω₁₂₃ + p₃s₃ω₁₂ω₁₂₃): 13 flops.
+#[inline(always)]
+pub fn coriolis_transpose_times_velocity<T: Real>(
+    params: &DynamicParameters<T>,
+    trig: &JointTrig<T>,
+    velocity: &Vector3<T>,
+) -> Vector3<T> {
+    let [p1, p2, p3] = params.p;
+    let o1 = velocity.x;
+    let o12 = o1 + velocity.y;
+    let o123 = o12 + velocity.z;
+    let t2 = p2 * trig.s23 * (o1 * o123);
+    Vector3::new(
+        T::zero(),
+        -(p1 * trig.s2 * (o1 * o12) + t2),
+        -(t2 + p3 * trig.s3 * (o12 * o123)),
+    )
+}
+
 /// The matrix C(θ, θ̇), column by column (for analysis and tests; the step never forms it).
 pub fn coriolis<T: Real>(
     params: &DynamicParameters<T>,
