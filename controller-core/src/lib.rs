@@ -30,6 +30,7 @@ pub mod model;
 pub mod scalar;
 pub mod stability;
 pub mod subtask;
+pub mod supervision;
 pub mod trajectory;
 
 pub use control::config::{
