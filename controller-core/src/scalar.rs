@@ -22,6 +22,9 @@ pub trait Real: RealField + Copy + PartialOrd {
     /// `self` clipped to [−limit, limit], and whether it was clipped; `limit` ≥ 0, `self`
     /// not NaN.
     fn clip(self, limit: Self) -> (Self, bool);
+    /// 32 bits that change whenever the value's bits change (f32: its bits; f64: the xor of
+    /// its halves): compares readings bit for bit without storing them (frozen-sensor check).
+    fn fingerprint(self) -> u32;
 }
 
 impl Real for f64 {
@@ -54,6 +57,11 @@ impl Real for f64 {
         } else {
             (self, false)
         }
+    }
+    #[inline(always)]
+    fn fingerprint(self) -> u32 {
+        let bits = self.to_bits();
+        (bits ^ (bits >> 32)) as u32
     }
 }
 
@@ -88,6 +96,10 @@ impl Real for f32 {
         let over = bits & !SIGN > limit_bits;
         let out = if over { (bits & SIGN) | limit_bits } else { bits };
         (f32::from_bits(out), over)
+    }
+    #[inline(always)]
+    fn fingerprint(self) -> u32 {
+        self.to_bits()
     }
 }
 

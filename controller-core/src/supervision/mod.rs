@@ -4,7 +4,18 @@
 //! | job | where |
 //! |---|---|
 //! | residual r_o ≈ τ_ext: the generalized-momentum observer | [`observer`] |
+//! | thresholds, debounce, arming, limits | [`config`] |
+//! | per tick: residual → events naming a joint | [`supervisor`] |
+//! | what a residual change means (collision, load, sensor) | [`classify`] |
+//! | the events | [`event`] |
 
+pub mod classify;
+pub mod config;
+pub mod event;
 pub mod observer;
+pub mod supervisor;
 
+pub use config::{LimitConfig, ResidualConfig, SupervisorConfig};
+pub use event::{Event, EventKind, SensorFault};
 pub use observer::{MomentumObserver, ObserverConfig};
+pub use supervisor::{Supervisor, TickInput, TickOutput};

@@ -135,6 +135,25 @@ impl<T: Real> ObserverGains<T> {
     }
 }
 
+impl<T: Real> ObserverGains<T> {
+    /// Sets p̂ so that the residual is `residual` now: p̂ = M(φ)θ̇ − residual ⊘ K. After a change
+    /// of the model (a load taken into it) the residual then continues where the old model
+    /// would have put it without the load, instead of jumping.
+    pub(crate) fn seed(
+        &self,
+        momentum_estimate: &mut [T; 3],
+        trig: &JointTrig<T>,
+        velocity: &Vector3<T>,
+        parameters: &ParameterVector<T>,
+        residual: &Vector3<T>,
+    ) {
+        let phi = DynamicParameters::from_vector(parameters);
+        let momentum = inertia_times(&phi, trig, velocity);
+        let k = Vector3::from(self.gain);
+        *momentum_estimate = (momentum - residual.component_div(&k)).into();
+    }
+}
+
 /// The generalized-momentum observer on its own; call [`MomentumObserver::update`] once per
 /// tick. ([`crate::supervision::Supervisor`] runs one inside.)
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -32,10 +32,19 @@ pub fn exact_config(law: NullSpaceLaw) -> ControllerConfig<f64> {
 
 /// Plant state [θ, θ̇] → [θ̇, θ̈] under torque τ.
 pub fn plant_rhs(state: &SVector<f64, 6>, tau: &Vector3<f64>) -> SVector<f64, 6> {
+    plant_rhs_with(&params(), state, tau)
+}
+
+/// [`plant_rhs`] for an arm with parameters `p` (a perturbed or loaded plant).
+pub fn plant_rhs_with(
+    p: &DynamicParameters<f64>,
+    state: &SVector<f64, 6>,
+    tau: &Vector3<f64>,
+) -> SVector<f64, 6> {
     let q = Vector3::new(state[0], state[1], state[2]);
     let qd = Vector3::new(state[3], state[4], state[5]);
     let trig = JointTrig::new(&q);
-    let qdd = forward_dynamics(&geometry(), &params(), &trig, &qd, tau).expect("M is positive definite");
+    let qdd = forward_dynamics(&geometry(), p, &trig, &qd, tau).expect("M is positive definite");
     SVector::<f64, 6>::from([qd.x, qd.y, qd.z, qdd.x, qdd.y, qdd.z])
 }
 

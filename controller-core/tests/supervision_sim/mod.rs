@@ -1,0 +1,281 @@
+//! The paper's circle in sampled data (10 kHz) with noise and injected faults, for the
+//! supervisor's closed-loop tests: the adaptive controller (today's API, one helper), the
+//! shared helper plant (`common::plant_rhs_with`, `common::rk4`), and a `Supervisor` handed
+//! the nominal φ (the "identified" model: exact for the nominal arm, ±20 % off for a
+//! perturbed one).
+#![allow(dead_code)]
+
+use super::common::*;
+use controller_core::model::kinematics::Kinematics;
+use controller_core::model::trig::JointTrig;
+use controller_core::supervision::{Event, Supervisor, SupervisorConfig, TickInput, TickOutput};
+use controller_core::*;
+use nalgebra::{SVector, Vector2, Vector3};
+
+/// Servo period, s.
+pub const DT: f64 = 1e-4;
+
+/// Today's controller API in one place: the paper's adaptive law (φ̂(0) = 0) with its
+/// sub-task θ₂ → 1 rad, clipped at 100 N·m.
+pub fn paper_controller() -> Controller<f64, AnySubTask<f64>> {
+    Controller::new(ControllerConfig::<f64>::paper_adaptive(DT), paper_subtask())
+        .expect("valid configuration")
+}
+
+/// Seeded xorshift64 with Box–Muller normals (reproducible noise).
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn uniform(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    pub fn normal(&mut self) -> f64 {
+        let (a, b) = (self.uniform().max(1e-300), self.uniform());
+        (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
+    }
+}
+
+/// The arm with a point mass `m` at the tip of link 3 (what host-sim's payload step does).
+pub fn with_tip_payload(p: &DynamicParameters<f64>, m: f64) -> DynamicParameters<f64> {
+    let [l1, l2, l3] = geometry().link_lengths;
+    let mut q = *p;
+    q.beta[0] += m * (l1 * l1 + l2 * l2 + l3 * l3);
+    q.beta[1] += m * (l2 * l2 + l3 * l3);
+    q.beta[2] += m * l3 * l3;
+    q.p[0] += m * l1 * l2;
+    q.p[1] += m * l1 * l3;
+    q.p[2] += m * l2 * l3;
+    q.gravity_moment[0] += m * l1;
+    q.gravity_moment[1] += m * l2;
+    q.gravity_moment[2] += m * l3;
+    q
+}
+
+/// Every lumped parameter scaled by a factor in [1 − spread, 1 + spread], redrawn until M is
+/// positive definite over a grid of poses (as host-sim's sweep does).
+pub fn perturbed(rng: &mut Rng, spread: f64) -> DynamicParameters<f64> {
+    loop {
+        let v = params()
+            .to_vector()
+            .map(|x| x * (1.0 + spread * (2.0 * rng.uniform() - 1.0)));
+        let p = DynamicParameters::from_vector(&v);
+        let positive = (0..400).all(|k| {
+            let q = Vector3::new(0.0, (k % 20) as f64 * 0.33, (k / 20) as f64 * 0.33);
+            controller_core::model::dynamics::inertia(&p, &JointTrig::new(&q))
+                .cholesky()
+                .is_some()
+        });
+        if positive {
+            return p;
+        }
+    }
+}
+
+/// A stiff wall: the half-plane X < `x` from time `from` on, pushing along +X.
+#[derive(Clone, Copy, Debug)]
+pub struct Wall {
+    pub from: f64,
+    pub x: f64,
+    /// N/m.
+    pub stiffness: f64,
+    /// N·s/m.
+    pub damping: f64,
+}
+
+impl Wall {
+    /// On the paper's circle the tip passes X = 0.49 m at 0.0995 m/s going −X (just after
+    /// the top, t = π/2 + 2πn + 0.1 s): a 0.1 m/s approach, perpendicular to the wall.
+    pub fn paper(from: f64) -> Self {
+        Self {
+            from,
+            x: 0.49,
+            stiffness: 1e4,
+            damping: 50.0,
+        }
+    }
+}
+
+/// What goes wrong, and when.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Faults {
+    /// The joint's measured θ holds its last value and θ̇ reads 0 (host-sim's model).
+    pub stuck: Option<(Joint, f64)>,
+    /// (joint, time, fraction): the drive delivers `fraction` of the commanded torque.
+    pub torque_loss: Option<(Joint, f64, f64)>,
+    /// (time, kg) at the tip of link 3.
+    pub payload: Option<(f64, f64)>,
+    pub wall: Option<Wall>,
+}
+
+impl Faults {
+    /// When the fault starts (for a wall: when it appears; contact is later).
+    pub fn start(&self) -> f64 {
+        [
+            self.stuck.map(|s| s.1),
+            self.torque_loss.map(|l| l.1),
+            self.payload.map(|p| p.0),
+            self.wall.map(|w| w.from),
+        ]
+        .into_iter()
+        .flatten()
+        .fold(f64::INFINITY, f64::min)
+    }
+}
+
+/// One run.
+pub struct Scenario {
+    pub duration: f64,
+    /// The true arm.
+    pub plant: DynamicParameters<f64>,
+    /// 14-bit angles with σ_θ = 10⁻⁴ rad, σ_θ̇ = 0.01 rad/s (host-sim's sweep noise).
+    pub noise: bool,
+    pub seed: u64,
+    pub faults: Faults,
+    pub supervisor: SupervisorConfig<f64>,
+}
+
+impl Scenario {
+    pub fn paper(duration: f64) -> Self {
+        Self {
+            duration,
+            plant: params(),
+            noise: true,
+            seed: 0x1234_5678_9abc_def1,
+            faults: Faults::default(),
+            supervisor: SupervisorConfig::paper(DT),
+        }
+    }
+}
+
+/// An event with its time and the true tip's distance from the desired path then.
+#[derive(Clone, Copy, Debug)]
+pub struct Timed {
+    pub event: Event,
+    pub t: f64,
+    pub tip_deviation: f64,
+}
+
+/// What a run measured.
+pub struct Run {
+    pub events: Vec<Timed>,
+    /// First tick the tip was inside the wall.
+    pub contact: Option<f64>,
+    /// max |change| per joint while armed and before any fault.
+    pub quiet_change: [f64; 3],
+    /// The supervisor's load estimate at the end, kg.
+    pub load: f64,
+    pub supervisor: Supervisor<f64>,
+}
+
+impl Run {
+    /// Events that fired before the fault started (false alarms).
+    pub fn false_alarms(&self, faults: &Faults) -> Vec<Timed> {
+        let start = faults.start();
+        self.events.iter().copied().filter(|e| e.t < start).collect()
+    }
+}
+
+/// Runs `s`; `each` sees every tick's time and supervisor output.
+pub fn run_with(s: &Scenario, mut each: impl FnMut(f64, &TickOutput<f64>)) -> Run {
+    let g = geometry();
+    let mut controller = paper_controller();
+    let mut supervisor = Supervisor::new(&s.supervisor).expect("valid supervisor");
+    let identified = params().to_vector();
+    let circle = Circle::paper();
+    let quantum = 2.0 * std::f64::consts::PI / 16384.0;
+    let mut rng = Rng(s.seed);
+    let mut x = SVector::<f64, 6>::from([0.1, 0.5, 1.5, 0.0, 0.0, 0.0]);
+    let mut stuck_at: Option<f64> = None;
+    let f = s.faults;
+    let start = f.start();
+    let mut events = Vec::new();
+    let mut contact = None;
+    let mut quiet_change = [0.0f64; 3];
+    for k in 0..(s.duration / DT).round() as usize {
+        let t = k as f64 * DT;
+        let (q, qd) = split(&x);
+        let (mut qm, mut qdm) = (q, qd);
+        if s.noise {
+            qm = q.map(|v| ((v + 1e-4 * rng.normal()) / quantum).round() * quantum);
+            qdm = qd.map(|v| v + 0.01 * rng.normal());
+        }
+        if let Some((joint, from)) = f.stuck {
+            if t >= from {
+                let i = joint.index();
+                let held = *stuck_at.get_or_insert(qm[i]);
+                qm[i] = held;
+                qdm[i] = 0.0;
+            }
+        }
+        let desired = circle.sample(t);
+        let tau = controller.step(&qm, &qdm, &desired).expect("step").torque;
+        let trig = JointTrig::new(&qm);
+        let out = supervisor.tick(&TickInput {
+            trig: &trig,
+            position: &qm,
+            velocity: &qdm,
+            applied_torque: &tau,
+            parameters: &identified,
+        });
+        each(t, &out);
+        if out.armed && t < start {
+            for (worst, c) in quiet_change.iter_mut().zip(out.change) {
+                *worst = worst.max(c.abs());
+            }
+        }
+        let true_tip = Kinematics::new(&g, &JointTrig::new(&q), &qd).position;
+        if let Some(event) = out.event {
+            events.push(Timed {
+                event,
+                t,
+                tip_deviation: (desired.position - true_tip).norm(),
+            });
+        }
+        if let Some(w) = f.wall {
+            if contact.is_none() && t >= w.from && true_tip.x < w.x {
+                contact = Some(t);
+            }
+        }
+        let mut applied = tau;
+        if let Some((joint, from, fraction)) = f.torque_loss {
+            if t >= from {
+                applied[joint.index()] *= fraction;
+            }
+        }
+        let plant = match f.payload {
+            Some((from, m)) if t >= from => with_tip_payload(&s.plant, m),
+            _ => s.plant,
+        };
+        let wall = f.wall;
+        let rhs = |tt: f64, state: &SVector<f64, 6>| {
+            let (qq, qqd) = split(state);
+            let mut total = applied;
+            if let Some(w) = wall {
+                let kin = Kinematics::new(&g, &JointTrig::new(&qq), &qqd);
+                let depth = w.x - kin.position.x;
+                if tt >= w.from && depth > 0.0 {
+                    let speed = (kin.jacobian * qqd).x;
+                    let push = (w.stiffness * depth - w.damping * speed).max(0.0);
+                    total += kin.jacobian.transpose() * Vector2::new(push, 0.0);
+                }
+            }
+            plant_rhs_with(&plant, state, &total)
+        };
+        x = rk4(&rhs, t, &x, DT);
+    }
+    Run {
+        events,
+        contact,
+        quiet_change,
+        load: supervisor.load(),
+        supervisor,
+    }
+}
+
+/// [`run_with`] without a per-tick hook.
+pub fn run(s: &Scenario) -> Run {
+    run_with(s, |_, _| {})
+}
