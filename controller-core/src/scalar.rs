@@ -22,6 +22,9 @@ pub trait Real: RealField + Copy + PartialOrd {
     /// `self` clipped to [−limit, limit], and whether it was clipped; `limit` ≥ 0, `self`
     /// not NaN.
     fn clip(self, limit: Self) -> (Self, bool);
+    /// |self| > limit, or self is NaN; `limit` ≥ 0 (f32: one integer compare on the bits, as in
+    /// `clip`).
+    fn beyond(self, limit: Self) -> bool;
     /// 32 bits that change whenever the value's bits change (f32: its bits; f64: the xor of
     /// its halves): compares readings bit for bit without storing them (frozen-sensor check).
     fn fingerprint(self) -> u32;
@@ -57,6 +60,11 @@ impl Real for f64 {
         } else {
             (self, false)
         }
+    }
+    #[inline(always)]
+    fn beyond(self, limit: f64) -> bool {
+        let within = self.abs() <= limit;
+        !within
     }
     #[inline(always)]
     fn fingerprint(self) -> u32 {
@@ -96,6 +104,11 @@ impl Real for f32 {
         let over = bits & !SIGN > limit_bits;
         let out = if over { (bits & SIGN) | limit_bits } else { bits };
         (f32::from_bits(out), over)
+    }
+    /// NaN's magnitude bits are above every finite value's, so NaN is beyond any limit.
+    #[inline(always)]
+    fn beyond(self, limit: f32) -> bool {
+        self.to_bits() & 0x7fff_ffff > limit.to_bits()
     }
     #[inline(always)]
     fn fingerprint(self) -> u32 {

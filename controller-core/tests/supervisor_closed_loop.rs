@@ -161,6 +161,10 @@ fn without_the_frozen_check_a_stuck_theta2_shows_in_the_residual_only_far_off_th
                 e.tip_deviation * 1e3
             );
             assert!(e.tip_deviation > 0.020);
+            assert!(
+                e.event.kind != EventKind::SensorInconsistent(SensorFault::FrozenReading),
+                "with the check off, frozen counts are no evidence"
+            );
         }
         None => println!("stuck θ₂, residual only: no event within 1.5 s"),
     }

@@ -17,7 +17,7 @@ const DT: f64 = 1e-4;
 
 /// The arm held at rest at `theta` with gravity compensated, plus `extra` torque that does
 /// not move it (a push the observer sees as τ_ext = −extra), and a live velocity reading
-/// (a 10⁻⁹ rad/s dither per tick, so that it never repeats).
+/// (an aperiodic dither of a few 10⁻⁹ rad/s, so that it never repeats).
 struct Held {
     supervisor: Supervisor<f64>,
     theta: Vector3<f64>,
@@ -52,8 +52,7 @@ impl Held {
     }
 
     fn tick(&mut self, extra: Vector3<f64>) -> TickOutput<f64> {
-        let dither = if self.k % 2 == 0 { 1e-9 } else { -1e-9 };
-        self.tick_with(self.theta, Vector3::repeat(dither), extra)
+        self.tick_with(self.theta, dither(self.k), extra)
     }
 
     /// Ticks until `until` (s since the start) and returns the events with their ticks.
@@ -67,6 +66,11 @@ impl Held {
         }
         events
     }
+}
+
+/// A live reading's noise at tick k: a few 10⁻⁹ rad/s, never the same twice in 1000 ticks.
+fn dither(k: u64) -> Vector3<f64> {
+    Vector3::repeat(1e-9 * ((k * 7919) % 1000) as f64 + 1e-12)
 }
 
 fn config() -> SupervisorConfig<f64> {
@@ -182,10 +186,20 @@ fn a_push_on_joint_3_against_its_torque_is_a_drive_fault_and_with_it_a_collision
     }
 }
 
+/// The first tick at or after `k` on which the supervisor visits `joint` (one joint per tick
+/// in four slots: tick k visits joint k mod 4, none when k mod 4 = 3).
+fn first_visit(k: u64, joint: Joint) -> u64 {
+    (k..)
+        .find(|t| (t % 4) as usize == joint.index())
+        .expect("within four ticks")
+}
+
 #[test]
 fn joint_limit_and_over_speed_name_the_joint_after_the_debounce() {
+    // The limits are checked on one joint per tick in turn, so the debounce counts visits:
+    // the event comes on the n-th visit after the violation starts.
     let c = config();
-    let n = u64::from(c.limits.debounce_ticks);
+    let n = u64::from(c.limits.debounce_visits);
     for joint in Joint::ALL {
         let i = joint.index();
         // Angle: θᵢ steps past its upper limit at tick 100.
@@ -196,21 +210,21 @@ fn joint_limit_and_over_speed_name_the_joint_after_the_debounce() {
             if k >= 100 {
                 theta[i] = c.limits.upper[i] + 0.01;
             }
-            let dither = Vector3::repeat(if k % 2 == 0 { 1e-9 } else { -1e-9 });
-            if let Some(e) = held.tick_with(theta, dither, Vector3::zeros()).event {
+            if let Some(e) = held.tick_with(theta, dither(k), Vector3::zeros()).event {
                 events.push(e);
             }
         }
+        let want = first_visit(100, joint) + 4 * (n - 1);
         assert_eq!(
             events.first().map(|e| (e.kind, e.joint, u64::from(e.tick))),
-            Some((EventKind::JointLimit, joint, 100 + n - 1)),
+            Some((EventKind::JointLimit, joint, want)),
             "{events:?}"
         );
         // Speed: |θ̇ᵢ| over its limit from tick 100.
         let mut held = Held::new(c);
         let mut events = Vec::new();
         for k in 0..300u64 {
-            let mut v = Vector3::repeat(if k % 2 == 0 { 1e-9 } else { -1e-9 });
+            let mut v = dither(k);
             if k >= 100 {
                 v[i] = -(c.limits.max_speed[i] + 0.1);
             }
@@ -219,9 +233,10 @@ fn joint_limit_and_over_speed_name_the_joint_after_the_debounce() {
             }
         }
         let first = events.iter().find(|e| e.kind == EventKind::OverSpeed).copied();
+        let want = first_visit(100, joint) + 4 * (n - 1);
         assert_eq!(
             first.map(|e| (e.joint, u64::from(e.tick))),
-            Some((joint, 100 + n - 1)),
+            Some((joint, want)),
             "{events:?}"
         );
     }
@@ -237,13 +252,12 @@ fn one_corrupt_sample_past_a_limit_is_not_an_event_and_nan_is_one() {
         if k == 100 {
             theta.y += 0.5 + c.limits.upper[1]; // one tick far outside
         }
-        let v = Vector3::repeat(if k % 2 == 0 { 1e-9 } else { -1e-9 });
-        events.extend(held.tick_with(theta, v, Vector3::zeros()).event);
+        events.extend(held.tick_with(theta, dither(k), Vector3::zeros()).event);
     }
     assert!(events.is_empty(), "{events:?}");
     let mut held = Held::new(c);
     let mut events = Vec::new();
-    for k in 0..10u64 {
+    for k in 0..20u64 {
         let mut theta = held.theta;
         if k >= 2 {
             theta.x = f64::NAN;
@@ -258,12 +272,15 @@ fn one_corrupt_sample_past_a_limit_is_not_an_event_and_nan_is_one() {
 
 #[test]
 fn a_frozen_reading_is_reported_after_the_frozen_time_and_a_perfect_sensor_at_rest_looks_frozen() {
+    // θ₂'s reading stops changing at tick 400; joint 2 is visited on ticks 4m + 1, first at
+    // 401 (the reading differs from the one of 397, so the count starts there), and the event
+    // comes ⌈100 ticks / 4⌉ = 25 visits later (frozen_time 10 ms).
     let c = config();
-    let n = 100; // frozen_time 10 ms at 10 kHz
+    let visits = 25;
     let mut held = Held::new(c);
     let mut events = Vec::new();
     for k in 0..1000u64 {
-        let mut v = Vector3::repeat(if k % 2 == 0 { 1e-9 } else { -1e-9 });
+        let mut v = dither(k);
         if k >= 400 {
             v.y = 0.0; // θ₂'s reading stops changing at tick 400
         }
@@ -274,7 +291,7 @@ fn a_frozen_reading_is_reported_after_the_frozen_time_and_a_perfect_sensor_at_re
         Some((
             EventKind::SensorInconsistent(SensorFault::FrozenReading),
             Joint::Second,
-            400 + n
+            first_visit(400, Joint::Second) as u32 + 4 * visits
         )),
         "{events:?}"
     );
@@ -351,7 +368,7 @@ fn the_state_fits_in_64_bytes_in_f32_and_the_f32_supervisor_runs() {
     let phi = DynamicParameters::<f32>::paper().to_vector();
     let tau = gravity(&ArmGeometry::paper(), &DynamicParameters::paper(), &trig);
     for k in 0..1000 {
-        let v = Vector3::repeat(if k % 2 == 0 { 1e-6f32 } else { -1e-6 });
+        let v = dither(k).map(|x| x as f32);
         let out = s.tick(&TickInput {
             trig: &trig,
             position: &theta,
@@ -360,6 +377,6 @@ fn the_state_fits_in_64_bytes_in_f32_and_the_f32_supervisor_runs() {
             parameters: &phi,
         });
         assert!(out.event.is_none());
-        assert!(out.residual.iter().all(|r| r.abs() < 1e-3), "{:?}", out.residual);
+        assert!(s.residual().iter().all(|r| r.abs() < 1e-3), "{:?}", s.residual());
     }
 }

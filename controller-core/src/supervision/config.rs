@@ -58,9 +58,10 @@ pub struct LimitConfig<T> {
     pub upper: [T; 3],
     /// Joint-speed limits, rad/s.
     pub max_speed: [T; 3],
-    /// Ticks a limit must be violated (leaky counter) before an event, 1..=255: more than one
-    /// so that a single corrupt sample does not stop the arm.
-    pub debounce_ticks: u8,
+    /// Visits a limit must be violated (leaky counter) before an event, 1..=255; each joint is
+    /// visited every fourth tick. More than one, so that a single corrupt sample does not
+    /// stop the arm.
+    pub debounce_visits: u8,
 }
 
 /// Everything the supervisor needs; [`SupervisorConfig::paper`] for the paper's arm.
@@ -77,7 +78,9 @@ pub struct SupervisorConfig<T> {
     pub limits: LimitConfig<T>,
     /// A joint whose reading (θ and θ̇) repeats bit for bit this long has a frozen sensor, s;
     /// `None` turns the check off. Only for sensors with noise (a magnetic encoder's few
-    /// counts, a velocity estimate): a perfect sensor of a joint at rest repeats itself.
+    /// counts, a velocity estimate): a perfect sensor of a joint at rest repeats itself. Each
+    /// joint's reading is compared with its reading at the previous visit (four ticks
+    /// earlier), so noise must not repeat with a period dividing four ticks.
     pub frozen_time: Option<T>,
 }
 
@@ -109,7 +112,7 @@ impl<T: Real> SupervisorConfig<T> {
                 lower: [T::lit(-3.0), T::lit(-2.8), T::lit(-2.8)],
                 upper: [T::lit(3.0), T::lit(2.8), T::lit(2.8)],
                 max_speed: [T::lit(4.0); 3],
-                debounce_ticks: 3,
+                debounce_visits: 3,
             },
             frozen_time: Some(T::lit(0.01)),
         }
@@ -163,8 +166,8 @@ impl<T: Real> SupervisorConfig<T> {
             }
             positive(*v, "limits.max_speed")?;
         }
-        if l.debounce_ticks == 0 {
-            return Err(ConfigError::NotPositive("limits.debounce_ticks"));
+        if l.debounce_visits == 0 {
+            return Err(ConfigError::NotPositive("limits.debounce_visits"));
         }
         if let Some(t) = self.frozen_time {
             positive(t, "frozen_time")?;

@@ -31,7 +31,7 @@
 //! (`&JointTrig`), so the observer adds no trigonometry.
 
 use crate::error::ConfigError;
-use crate::model::dynamics::{coriolis_transpose_times_velocity, friction, gravity, inertia_times};
+use crate::model::dynamics::inertia_times;
 use crate::model::params::{ArmGeometry, DynamicParameters, ParameterVector};
 use crate::model::trig::JointTrig;
 use crate::scalar::{all_finite, Real};
@@ -100,6 +100,12 @@ impl<T: Real> ObserverGains<T> {
 
     /// One tick of the observer (see [`MomentumObserver::update`]) on its state p̂ and
     /// `started` (passed apart so that a caller can pack them with its own state).
+    ///
+    /// Written out in scalars (the formulas of `dynamics::inertia`, `gravity`, `friction` and
+    /// `coriolis_transpose_times_velocity`; `tests/momentum_observer.rs` checks the result on
+    /// the simulated arm): M's six
+    /// distinct entries once, no products with structural zeros — the compiler may not fold
+    /// x·0 — and g applied in the sum: ≈ 60 FPU operations.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub(crate) fn update(
@@ -111,23 +117,58 @@ impl<T: Real> ObserverGains<T> {
         applied_torque: &Vector3<T>,
         parameters: &ParameterVector<T>,
     ) -> Vector3<T> {
-        let phi = DynamicParameters::from_vector(parameters);
-        let momentum = inertia_times(&phi, trig, velocity);
-        let p_hat = if *started {
-            Vector3::from(*momentum_estimate)
-        } else {
-            momentum
-        };
-        let residual = (momentum - p_hat).component_mul(&Vector3::from(self.gain));
-        let rate = applied_torque + coriolis_transpose_times_velocity(&phi, trig, velocity)
-            - gravity(&self.geometry, &phi, trig)
-            - friction(&phi, velocity)
-            + residual;
-        let next = p_hat + rate * self.sample_period;
-        if all_finite(<[T; 3]>::from(next)) {
-            *momentum_estimate = next.into();
+        let [b1, b2, b3, p1, p2, p3, f1, f2, f3, a1, a2, a3]: [T; 12] = (*parameters).into();
+        let (w1, w2, w3) = (velocity.x, velocity.y, velocity.z);
+        // p = M(θ)θ̇ with the corrected M (β₃ in M₁₃ and M₂₃).
+        let k1 = p1 * trig.c2;
+        let k2 = p2 * trig.c23;
+        let k3 = p3 * trig.c3;
+        let k12 = k1 + k2;
+        let k33 = k3 + k3;
+        let m12 = b2 + k12 + k33;
+        let m11 = m12 + (b1 - b2) + k12;
+        let m13 = b3 + k2 + k3;
+        let m22 = b2 + k33;
+        let m23 = b3 + k3;
+        let momentum = [
+            m11 * w1 + m12 * w2 + m13 * w3,
+            m12 * w1 + m22 * w2 + m23 * w3,
+            m13 * w1 + m23 * w2 + b3 * w3,
+        ];
+        let p_hat = if *started { *momentum_estimate } else { momentum };
+        let [g1, g2, g3] = self.gain;
+        let [e1, e2, e3] = [
+            momentum[0] - p_hat[0],
+            momentum[1] - p_hat[1],
+            momentum[2] - p_hat[2],
+        ];
+        let residual = [g1 * e1, g2 * e2, g3 * e3];
+        // Cᵀθ̇ = −(0, p₁s₂ω₁ω₁₂ + p₂s₂₃ω₁ω₁₂₃, p₂s₂₃ω₁ω₁₂₃ + p₃s₃ω₁₂ω₁₂₃).
+        let o12 = w1 + w2;
+        let o123 = o12 + w3;
+        let t2 = p2 * trig.s23 * (w1 * o123);
+        let ct2 = p1 * trig.s2 * (w1 * o12) + t2;
+        let ct3 = t2 + p3 * trig.s3 * (o12 * o123);
+        // G/g.
+        let h3 = a3 * trig.c123;
+        let h2 = a2 * trig.c12 + h3;
+        let h1 = a1 * trig.c1 + h2;
+        let g = self.geometry.gravity;
+        let t = self.sample_period;
+        let rate = [
+            applied_torque.x - g * h1 - f1 * w1 + residual[0],
+            applied_torque.y - ct2 - g * h2 - f2 * w2 + residual[1],
+            applied_torque.z - ct3 - g * h3 - f3 * w3 + residual[2],
+        ];
+        let next = [
+            p_hat[0] + t * rate[0],
+            p_hat[1] + t * rate[1],
+            p_hat[2] + t * rate[2],
+        ];
+        if all_finite(next) {
+            *momentum_estimate = next;
             *started = true;
-            residual
+            Vector3::from(residual)
         } else {
             *started = false;
             Vector3::zeros()

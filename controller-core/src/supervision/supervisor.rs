@@ -19,8 +19,9 @@
 //! settle and the arm's start-up transient passes (with φ̂ handed in: until φ̂ has converged
 //! along the path). Limits and the frozen check are armed from the first tick.
 //!
-//! A detection is a leaky counter per joint (+1 over the threshold, −1 under) reaching
-//! `debounce_ticks`; the change is then classified once ([`crate::supervision::classify`]).
+//! A detection is one leaky counter (+1 on a tick where any joint's change is over its
+//! threshold, −1 otherwise) reaching `debounce_ticks`; the change is then classified once
+//! ([`crate::supervision::classify`]), which names the joint.
 //! A load change is a change of the model, so it is taken into the model: the residual is
 //! not judged for `load_settle_time` while the payload's transient passes, then the load is
 //! fitted as a point mass at the tip (d ≈ −w·∂z/∂θ, least squares) and added to the φ the
@@ -30,12 +31,16 @@
 //!
 //! # Cost (f32, per tick, no event)
 //!
-//! Observer ≈ 75 FPU operations; filter, baseline, change and thresholds ≈ 24; limits 9
-//! compares; the frozen check 3 fingerprints and compares; counters; with a load taken in,
-//! 9 multiply-adds more for the model. State: 64 B ([`Supervisor::STATE_BYTES`]).
+//! Every tick: the observer (≈ 60 FPU operations and ≈ 35 loads), the residual filter and
+//! change on three joints, one compare per threshold (an integer compare on the bits), one
+//! debounce counter. One joint per tick, in four slots (joints 1, 2, 3, none): its baseline,
+//! angle and speed limits and frozen check. The event logic is out of line (`#[cold]`).
+//! Estimated with a throwaway QEMU (mps2-an386) harness at this commit, not yet a benchmark:
+//! ≈ 300 instructions, about 115 of them the observer — over the 200. State: 64 B
+//! ([`Supervisor::STATE_BYTES`], asserted by the tests).
 
 use super::classify::{Classifier, Evidence};
-use super::config::{LimitConfig, SupervisorConfig};
+use super::config::SupervisorConfig;
 use super::event::{Event, EventKind, SensorFault};
 use super::observer::ObserverGains;
 use crate::error::ConfigError;
@@ -65,8 +70,6 @@ pub struct TickInput<'a, T: Real> {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct TickOutput<T: Real> {
-    /// The filtered residual r_f ≈ τ_ext (plus the model's error), N·m.
-    pub residual: [T; 3],
     /// d = r_f − baseline: what changed suddenly, N·m; compared with the thresholds.
     pub change: [T; 3],
     /// Residual events are armed (the arming time has passed).
@@ -83,15 +86,20 @@ struct Prepared<T> {
     observer: ObserverGains<T>,
     /// 1 − e^{−K_f T}.
     filter_gain: T,
-    /// 1 − e^{−K_b T}.
+    /// 1 − e^{−4 K_b T}: each joint's baseline is updated every fourth tick.
     baseline_gain: T,
     threshold: [T; 3],
     debounce: u8,
     arming_ticks: u32,
     settle_ticks: u16,
-    limits: LimitConfig<T>,
-    /// `None`: no frozen check.
-    frozen_ticks: Option<u16>,
+    /// Centre and half-width of each joint's angle range: inside ⇔ |θ − centre| ≤ half.
+    limit_centre: [T; 3],
+    limit_half: [T; 3],
+    max_speed: [T; 3],
+    /// Visits (every fourth tick) a limit must be violated.
+    limit_debounce: u8,
+    /// Visits a reading must repeat to be frozen (`u16::MAX`: no frozen check).
+    frozen_visits: u16,
     classifier: Classifier<T>,
     /// Take loads into the model.
     load_model: bool,
@@ -112,30 +120,21 @@ struct State<T> {
     ticks: u32,
     /// The load taken into the model (a point mass at the tip), kg.
     load: T,
-    /// 8-bit fingerprint of each joint's last (θ, θ̇) (a live reading repeats one by chance
-    /// once in 256 ticks, three times running once in 1.7·10⁷).
-    fingerprint: [u8; 3],
-    /// Ticks each joint's reading has been frozen (saturating).
+    /// Visits (every fourth tick) each joint's reading has repeated (saturating).
     frozen: [u16; 3],
     /// Ticks left in a load change's settle time.
     settle: u16,
-    /// What was reported: frozen (bits 0–2), joint limit (3–5), over-speed (6–8) per joint,
-    /// and the residual latch (bit 9).
-    reported: u16,
-    /// Leaky counters of the residual detection.
-    residual_count: [u8; 3],
-    /// Leaky counters of the limits (angle or speed).
+    /// Flags: frozen (bits 0–2), joint limit (3–5) and over-speed (6–8) reported per joint;
+    /// the residual latch (9); the observer started (10); a load taken in (11).
+    flags: u16,
+    /// 8-bit fingerprint of each joint's (θ, θ̇) at its last visit (a live reading repeats
+    /// one by chance once in 256 visits, three times running once in 1.7·10⁷).
+    fingerprint: [u8; 3],
+    /// Leaky counter of the residual detection: +1 on a tick with any joint over its
+    /// threshold, −1 otherwise (the classification names the joint).
+    residual_count: u8,
+    /// Leaky counters of the limits (angle or speed; per visit).
     limit_count: [u8; 3],
-    /// The observer has started.
-    observer_started: bool,
-}
-
-/// Collision, load-change, sensor, joint-limit and over-speed detection; one
-/// [`Supervisor::tick`] per servo tick, after the controller step.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Supervisor<T: Real> {
-    prepared: Prepared<T>,
-    state: State<T>,
 }
 
 impl<T: Real> State<T> {
@@ -147,15 +146,22 @@ impl<T: Real> State<T> {
             baseline: [T::zero(); 3],
             ticks: 0,
             load: T::zero(),
-            fingerprint: [0; 3],
             frozen: [0; 3],
             settle: 0,
-            reported: 0,
-            residual_count: [0; 3],
+            flags: 0,
+            fingerprint: [0; 3],
+            residual_count: 0,
             limit_count: [0; 3],
-            observer_started: false,
         }
     }
+}
+
+/// Collision, load-change, sensor, joint-limit and over-speed detection; one
+/// [`Supervisor::tick`] per servo tick, after the controller step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Supervisor<T: Real> {
+    prepared: Prepared<T>,
+    state: State<T>,
 }
 
 /// Ticks in `seconds` at period `t`, rounded up, saturated to `max`.
@@ -170,8 +176,12 @@ fn ticks_of<T: Real>(seconds: T, t: T, max: u32) -> u32 {
     }
 }
 
-/// The residual latch in `State::reported`.
+/// The residual latch in `State::flags`.
 const RESIDUAL_LATCH: u16 = 1 << 9;
+/// The observer has started.
+const OBSERVER_STARTED: u16 = 1 << 10;
+/// A load is in the model.
+const LOADED: u16 = 1 << 11;
 
 /// This joint's bit among the frozen-reading bits (0–2).
 #[inline(always)]
@@ -238,29 +248,38 @@ impl<T: Real> Supervisor<T> {
         config.validate()?;
         let t = config.observer.sample_period;
         let r = &config.residual;
+        let l = &config.limits;
         let pole = |bandwidth: T| T::one() - (-bandwidth * t).exp_fast();
-        let frozen_ticks = config
-            .frozen_time
-            .map(|s| ticks_of(s, t, u32::from(u16::MAX - 1)).max(2) as u16);
+        let half = T::lit(0.5);
+        let visit = t * T::lit(4.0);
+        // A visit every fourth tick: times in visits, rounded up.
+        let frozen_visits = match config.frozen_time {
+            Some(s) => ticks_of(s, visit, u32::from(u16::MAX - 1)).max(2) as u16,
+            None => u16::MAX,
+        };
         Ok(Self {
             prepared: Prepared {
                 observer: ObserverGains::new(&config.observer, config.geometry)?,
                 filter_gain: pole(r.filter_bandwidth),
-                baseline_gain: pole(r.baseline_bandwidth),
+                baseline_gain: T::one() - (-r.baseline_bandwidth * visit).exp_fast(),
                 threshold: r.threshold,
                 debounce: r.debounce_ticks,
                 arming_ticks: ticks_of(r.arming_time, t, u32::MAX),
                 settle_ticks: ticks_of(r.load_settle_time, t, u32::from(u16::MAX - 1)).max(1) as u16,
-                limits: config.limits,
-                frozen_ticks,
+                limit_centre: Joint::ALL.map(|j| half * (j.of_array(&l.lower) + j.of_array(&l.upper))),
+                limit_half: Joint::ALL.map(|j| half * (j.of_array(&l.upper) - j.of_array(&l.lower))),
+                max_speed: l.max_speed,
+                limit_debounce: l.debounce_visits,
+                frozen_visits,
                 classifier: Classifier {
                     geometry: config.geometry,
                     threshold: r.threshold,
                     fit_squared: r.tip_force_fit * r.tip_force_fit,
                     cone_cos_squared: r.load_cone.cos() * r.load_cone.cos(),
                     isolation_ratio: r.isolation_ratio,
-                    // A live reading changes every tick; three repeats are not chance.
-                    frozen_evidence: 3,
+                    // A live reading changes every visit; two repeats are not chance. With the
+                    // check off (a sensor without noise) a still joint is not evidence.
+                    frozen_evidence: if config.frozen_time.is_some() { 2 } else { u16::MAX },
                 },
                 load_model: r.load_model,
                 unit_load: unit_tip_load(&config.geometry),
@@ -275,14 +294,26 @@ impl<T: Real> Supervisor<T> {
         self.state = State::initial();
     }
 
+    /// The filtered residual r_f ≈ τ_ext plus the model's error, N·m (after the last tick).
+    pub fn residual(&self) -> [T; 3] {
+        self.state.filtered
+    }
+
     /// The load taken into the observer's model so far, kg (0 unless a load change was
     /// detected with `load_model` on).
     pub fn load(&self) -> T {
         self.state.load
     }
 
-    /// One servo tick, after the controller step (see [`TickInput`]). Never panics; a
-    /// non-finite angle or speed counts as a limit violation.
+    /// One servo tick, after the controller step (see [`TickInput`]), while the drives
+    /// deliver the torque passed in: once they are off and a brake holds the arm, the brake is
+    /// an external torque to the observer — stop calling, and [`Supervisor::restart`] before
+    /// the drives are enabled again. Never panics; a non-finite angle or speed counts as a
+    /// limit violation.
+    ///
+    /// The residual is filtered and judged on every joint every tick; the slow baseline, the
+    /// angle and speed limits and the frozen check visit one joint per tick in four slots
+    /// (joints 1, 2, 3, none), so their debounce counts visits of 4 ticks.
     pub fn tick(&mut self, input: &TickInput<'_, T>) -> TickOutput<T> {
         let p = &self.prepared;
         let s = &mut self.state;
@@ -290,144 +321,184 @@ impl<T: Real> Supervisor<T> {
         if s.settle == 1 {
             take_in_load(p, s, input);
         }
-        let loaded;
-        let model = if s.load != T::zero() {
-            loaded = input.parameters + p.unit_load * s.load;
-            &loaded
-        } else {
-            input.parameters
-        };
-        let raw = p.observer.update(
-            &mut s.momentum_estimate,
-            &mut s.observer_started,
-            input.trig,
-            input.velocity,
-            input.applied_torque,
-            model,
-        );
-        let mut filtered = Vector3::from(s.filtered);
-        filtered += (raw - filtered) * p.filter_gain;
-        let mut baseline = Vector3::from(s.baseline);
+        let raw = observe(p, s, input);
         let settling = s.settle > 0;
-        if !settling {
-            baseline += (filtered - baseline) * p.baseline_gain;
-        }
-        let change = filtered - baseline;
         let armed = k >= p.arming_ticks && !settling;
 
-        // Leaky counters: residual change over its threshold, angle or speed out of limits.
-        let l = &p.limits;
-        let mut residual_fired = false;
-        let mut limit_fired: Option<Joint> = None;
-        for joint in Joint::ALL {
-            let i = joint.index();
-            let over = armed && joint.of(&change).abs() > joint.of_array(&p.threshold);
+        let [f1, f2, f3] = s.filtered;
+        let a = p.filter_gain;
+        let (f1, f2, f3) = (
+            f1 + (raw.x - f1) * a,
+            f2 + (raw.y - f2) * a,
+            f3 + (raw.z - f3) * a,
+        );
+        s.filtered = [f1, f2, f3];
+        let slot = (k & 3) as usize;
+        let [mut b1, mut b2, mut b3] = s.baseline;
+        if !settling {
+            let g = p.baseline_gain;
+            match slot {
+                0 => b1 += (f1 - b1) * g,
+                1 => b2 += (f2 - b2) * g,
+                2 => b3 += (f3 - b3) * g,
+                _ => {}
+            }
+            s.baseline = [b1, b2, b3];
+        }
+        let change = [f1 - b1, f2 - b2, f3 - b3];
+        let [t1, t2, t3] = p.threshold;
+        let [d1, d2, d3] = change;
+        let over = d1.beyond(t1) | d2.beyond(t2) | d3.beyond(t3);
+        let before = s.residual_count;
+        s.residual_count = leaky(before, armed & over, p.debounce);
+        let residual_fired = s.residual_count == p.debounce && before < p.debounce;
+
+        // This tick's joint: angle and speed limits, frozen reading.
+        let visited = Joint::from_index(slot);
+        let mut pending = false;
+        let mut outside = false;
+        if let Some(joint) = visited {
             let angle = joint.of(input.position);
             let speed = joint.of(input.velocity);
-            let inside = joint.of_array(&l.lower) <= angle
-                && angle <= joint.of_array(&l.upper)
-                && speed.abs() <= joint.of_array(&l.max_speed);
-            if let (Some(count), Some(limit)) = (s.residual_count.get_mut(i), s.limit_count.get_mut(i)) {
-                let before = *count;
-                *count = leaky(before, over, p.debounce);
-                residual_fired |= before < p.debounce && *count == p.debounce;
-                *limit = leaky(*limit, !inside, l.debounce_ticks);
-                let unreported = s.reported & (limit_bit(joint) | limit_bit(joint) << 3) == 0;
-                if *limit == l.debounce_ticks && unreported && limit_fired.is_none() {
-                    limit_fired = Some(joint);
-                }
-            }
-        }
-
-        // Frozen readings.
-        let mut frozen_fired: Option<Joint> = None;
-        if let Some(n) = p.frozen_ticks {
-            for joint in Joint::ALL {
-                let i = joint.index();
-                let fp = reading_fingerprint(joint.of(input.position), joint.of(input.velocity));
-                if let (Some(last), Some(count)) = (s.fingerprint.get_mut(i), s.frozen.get_mut(i)) {
-                    *count = if k > 0 && fp == *last {
-                        count.saturating_add(1)
+            outside = (angle - joint.of_array(&p.limit_centre)).beyond(joint.of_array(&p.limit_half));
+            let violated = outside | speed.beyond(joint.of_array(&p.max_speed));
+            if let (Some(count), Some(last), Some(frozen)) = (
+                s.limit_count.get_mut(slot),
+                s.fingerprint.get_mut(slot),
+                s.frozen.get_mut(slot),
+            ) {
+                *count = leaky(*count, violated, p.limit_debounce);
+                if p.frozen_visits != u16::MAX {
+                    let fp = reading_fingerprint(angle, speed);
+                    *frozen = if k >= 4 && fp == *last {
+                        frozen.saturating_add(1)
                     } else {
                         0
                     };
                     *last = fp;
-                    if *count >= n && s.reported & frozen_bit(joint) == 0 && frozen_fired.is_none() {
-                        frozen_fired = Some(joint);
-                    }
                 }
+                pending = *count == p.limit_debounce || *frozen >= p.frozen_visits;
             }
         }
+        let event = if residual_fired || pending {
+            events(p, s, input, &change, visited, outside, residual_fired)
+        } else {
+            None
+        };
 
-        // At most one event per tick; one that waits is reported on a later tick (its
-        // condition holds until then: counters saturate, the frozen count keeps counting).
-        let mut event = None;
-        if let Some(joint) = frozen_fired {
-            s.reported |= frozen_bit(joint);
-            event = Some(Event {
+        s.settle = s.settle.saturating_sub(1);
+        s.ticks = k.saturating_add(1);
+        TickOutput { change, armed, event }
+    }
+}
+
+/// The observer's residual with the model handed in, plus the load taken in (if any).
+#[inline(always)]
+fn observe<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_, T>) -> Vector3<T> {
+    let mut started = s.flags & OBSERVER_STARTED != 0;
+    let raw = if s.flags & LOADED != 0 {
+        let loaded = input.parameters + p.unit_load * s.load;
+        p.observer.update(
+            &mut s.momentum_estimate,
+            &mut started,
+            input.trig,
+            input.velocity,
+            input.applied_torque,
+            &loaded,
+        )
+    } else {
+        p.observer.update(
+            &mut s.momentum_estimate,
+            &mut started,
+            input.trig,
+            input.velocity,
+            input.applied_torque,
+            input.parameters,
+        )
+    };
+    s.flags = if started {
+        s.flags | OBSERVER_STARTED
+    } else {
+        s.flags & !OBSERVER_STARTED
+    };
+    raw
+}
+
+/// The event (if any) of a tick on which a detection fired or a visited joint's limit or
+/// frozen count is full. At most one per tick; one that waits is reported on a later tick
+/// (its condition holds until then: counters saturate, the frozen count keeps counting).
+#[cold]
+#[inline(never)]
+fn events<T: Real>(
+    p: &Prepared<T>,
+    s: &mut State<T>,
+    input: &TickInput<'_, T>,
+    change: &[T; 3],
+    visited: Option<Joint>,
+    outside: bool,
+    residual_fired: bool,
+) -> Option<Event> {
+    let k = s.ticks;
+    if let Some(joint) = visited {
+        let i = joint.index();
+        let frozen = s.frozen.get(i).copied().unwrap_or(0);
+        let limit = s.limit_count.get(i).copied().unwrap_or(0);
+        if frozen >= p.frozen_visits && s.flags & frozen_bit(joint) == 0 {
+            s.flags |= frozen_bit(joint);
+            return Some(Event {
                 kind: EventKind::SensorInconsistent(SensorFault::FrozenReading),
                 joint,
                 tick: k,
             });
         }
-        if event.is_none() {
-            if let Some(joint) = limit_fired {
-                let angle = joint.of(input.position);
-                let within = joint.of_array(&l.lower) <= angle && angle <= joint.of_array(&l.upper);
-                let (kind, bit) = if within {
-                    (EventKind::OverSpeed, limit_bit(joint) << 3)
-                } else {
-                    (EventKind::JointLimit, limit_bit(joint))
-                };
-                if s.reported & bit == 0 {
-                    s.reported |= bit;
-                    event = Some(Event { kind, joint, tick: k });
-                }
+        if limit == p.limit_debounce {
+            let (kind, bit) = if outside {
+                (EventKind::JointLimit, limit_bit(joint))
+            } else {
+                (EventKind::OverSpeed, limit_bit(joint) << 3)
+            };
+            if s.flags & bit == 0 {
+                s.flags |= bit;
+                return Some(Event { kind, joint, tick: k });
             }
-        }
-        if residual_fired {
-            let (kind, joint) = p.classifier.classify(&Evidence {
-                change: &change,
-                torque: input.applied_torque,
-                trig: input.trig,
-                frozen: &s.frozen,
-            });
-            if kind == EventKind::LoadChange {
-                // Not judged again within the settle time, so reported every time.
-                s.residual_count = [0; 3];
-                s.settle = p.settle_ticks.saturating_add(1);
-                if event.is_none() {
-                    event = Some(Event { kind, joint, tick: k });
-                }
-            } else if s.reported & RESIDUAL_LATCH == 0 && event.is_none() {
-                // One residual incident until restart: what follows it (the contact's
-                // release, the reaction's own motion) is a change too, not a new event.
-                s.reported |= RESIDUAL_LATCH;
-                if kind == EventKind::SensorInconsistent(SensorFault::FrozenReading) {
-                    s.reported |= frozen_bit(joint);
-                }
-                event = Some(Event { kind, joint, tick: k });
-            }
-        }
-
-        s.settle = s.settle.saturating_sub(1);
-        s.filtered = filtered.into();
-        s.baseline = baseline.into();
-        s.ticks = k.saturating_add(1);
-        TickOutput {
-            residual: filtered.into(),
-            change: change.into(),
-            armed,
-            event,
         }
     }
+    if !residual_fired {
+        return None;
+    }
+    let change = Vector3::from(*change);
+    let (kind, joint) = p.classifier.classify(&Evidence {
+        change: &change,
+        torque: input.applied_torque,
+        trig: input.trig,
+        frozen: &s.frozen,
+    });
+    if kind == EventKind::LoadChange {
+        // Not judged again within the settle time, so reported every time.
+        s.residual_count = 0;
+        s.settle = p.settle_ticks.saturating_add(1);
+        return Some(Event { kind, joint, tick: k });
+    }
+    if s.flags & RESIDUAL_LATCH != 0 {
+        return None;
+    }
+    // One residual incident until restart: what follows it (the contact's release, the
+    // reaction's own motion) is a change too, not a new event.
+    s.flags |= RESIDUAL_LATCH;
+    let is_frozen = kind == EventKind::SensorInconsistent(SensorFault::FrozenReading);
+    let already = is_frozen && s.flags & frozen_bit(joint) != 0;
+    if is_frozen {
+        s.flags |= frozen_bit(joint);
+    }
+    (!already).then_some(Event { kind, joint, tick: k })
 }
-
 /// The end of a load change's settle time: the change since the event, d = r_f − b (the
 /// baseline was held), is fitted as the weight w of a point mass at the tip, d ≈ −w ∂z/∂θ;
 /// the mass w/g is added to the observer's model and p̂ re-seeded so that the residual is the
 /// baseline again (what the old model gave without the load). With `load_model` off, the
 /// change is only taken into the baseline.
+#[cold]
+#[inline(never)]
 fn take_in_load<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_, T>) {
     let filtered = Vector3::from(s.filtered);
     let baseline = Vector3::from(s.baseline);
@@ -446,6 +517,11 @@ fn take_in_load<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_
     } else {
         T::zero()
     };
+    s.flags = if s.load > T::zero() {
+        s.flags | LOADED
+    } else {
+        s.flags & !LOADED
+    };
     let model = input.parameters + p.unit_load * s.load;
     p.observer.seed(
         &mut s.momentum_estimate,
@@ -454,6 +530,6 @@ fn take_in_load<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_
         &model,
         &baseline,
     );
-    s.observer_started = true;
+    s.flags |= OBSERVER_STARTED;
     s.filtered = s.baseline;
 }

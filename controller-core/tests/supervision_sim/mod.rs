@@ -8,7 +8,10 @@
 use super::common::*;
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
-use controller_core::supervision::{Event, Supervisor, SupervisorConfig, TickInput, TickOutput};
+use controller_core::supervision::reaction::Active;
+use controller_core::supervision::{
+    Event, ReactionConfig, ReactionInput, Reactions, Supervisor, SupervisorConfig, TickInput, TickOutput,
+};
 use controller_core::*;
 use nalgebra::{SVector, Vector2, Vector3};
 
@@ -135,6 +138,12 @@ pub struct Scenario {
     pub seed: u64,
     pub faults: Faults,
     pub supervisor: SupervisorConfig<f64>,
+    /// Reactions take over the torque after an event (`None`: events are only recorded).
+    pub reactions: Option<ReactionConfig<f64>>,
+    /// A commanded brake holds the arm (a perfect brake) after this long, s.
+    pub brake_delay: f64,
+    /// The supervisor (and with it the reactions) runs from this time on, s.
+    pub supervise_from: f64,
 }
 
 impl Scenario {
@@ -146,6 +155,9 @@ impl Scenario {
             seed: 0x1234_5678_9abc_def1,
             faults: Faults::default(),
             supervisor: SupervisorConfig::paper(DT),
+            reactions: None,
+            brake_delay: 0.05,
+            supervise_from: 0.0,
         }
     }
 }
@@ -158,6 +170,37 @@ pub struct Timed {
     pub tip_deviation: f64,
 }
 
+/// What happened once a reaction took over.
+#[derive(Clone, Debug, Default)]
+pub struct ReactionRecord {
+    /// When the first reaction started, s.
+    pub started: Option<f64>,
+    /// Each change of the reaction's state: (t, name).
+    pub phases: Vec<(f64, String)>,
+    /// max |τᵢ| commanded by the reactions.
+    pub peak_torque: [f64; 3],
+    /// The first time every true |θ̇ᵢ| < 10⁻³ rad/s after the start (or the brake held), s.
+    pub rest_at: Option<f64>,
+    /// How far the true tip fell below its height at the start, max over the run, m.
+    pub tip_fall: f64,
+    /// The true tip every 10 ms from the start of the first reaction: (t, tip).
+    pub tip_trace: Vec<(f64, Vector2<f64>)>,
+    /// When the brake held the arm, s.
+    pub braked_at: Option<f64>,
+    /// The true tip when the first reaction started, m.
+    pub tip_at_start: Option<Vector2<f64>>,
+}
+
+/// The name of a reaction's state, for the record.
+fn state_name(a: &Active<f64>) -> String {
+    match a {
+        Active::None => "none".into(),
+        Active::Stop0(_) => "stop0".into(),
+        Active::Stop(s) => format!("stop {:?} {:?}", s.phase(), s.distrusted()),
+        Active::Reflex(r) => format!("reflex {:?}", r.phase()),
+    }
+}
+
 /// What a run measured.
 pub struct Run {
     pub events: Vec<Timed>,
@@ -168,6 +211,27 @@ pub struct Run {
     /// The supervisor's load estimate at the end, kg.
     pub load: f64,
     pub supervisor: Supervisor<f64>,
+    /// Largest wall force, N.
+    pub peak_contact_force: f64,
+    pub reaction: ReactionRecord,
+}
+
+impl ReactionRecord {
+    /// How far the tip moved over the last `seconds` of the trace, m.
+    pub fn motion_over_last(&self, seconds: f64) -> f64 {
+        let Some(&(end, _)) = self.tip_trace.last() else {
+            return 0.0;
+        };
+        let window: Vec<_> = self
+            .tip_trace
+            .iter()
+            .filter(|(t, _)| *t >= end - seconds)
+            .collect();
+        let Some((_, first)) = window.first() else {
+            return 0.0;
+        };
+        window.iter().map(|(_, p)| (p - first).norm()).fold(0.0, f64::max)
+    }
 }
 
 impl Run {
@@ -194,6 +258,12 @@ pub fn run_with(s: &Scenario, mut each: impl FnMut(f64, &TickOutput<f64>)) -> Ru
     let mut events = Vec::new();
     let mut contact = None;
     let mut quiet_change = [0.0f64; 3];
+    let mut reactions = s.reactions.map(|c| Reactions::new(&c).expect("valid reactions"));
+    let mut record = ReactionRecord::default();
+    let mut last_change = [0.0f64; 3];
+    let mut brake_since: Option<f64> = None;
+    let mut held = false;
+    let mut peak_contact_force = 0.0f64;
     for k in 0..(s.duration / DT).round() as usize {
         let t = k as f64 * DT;
         let (q, qd) = split(&x);
@@ -211,16 +281,61 @@ pub fn run_with(s: &Scenario, mut each: impl FnMut(f64, &TickOutput<f64>)) -> Ru
             }
         }
         let desired = circle.sample(t);
-        let tau = controller.step(&qm, &qdm, &desired).expect("step").torque;
         let trig = JointTrig::new(&qm);
-        let out = supervisor.tick(&TickInput {
+        let phi_hat = *controller.parameters();
+        let reaction_input = ReactionInput {
             trig: &trig,
             position: &qm,
             velocity: &qdm,
-            applied_torque: &tau,
-            parameters: &identified,
-        });
+            parameters: &phi_hat,
+            change: &last_change,
+        };
+        let command = reactions.as_mut().and_then(|r| r.tick(&reaction_input));
+        let tau = match command {
+            Some(c) => {
+                for (peak, v) in record.peak_torque.iter_mut().zip(c.torque.iter()) {
+                    *peak = peak.max(v.abs());
+                }
+                if c.brake {
+                    brake_since.get_or_insert(t);
+                }
+                if c.drive_enabled {
+                    c.torque
+                } else {
+                    Vector3::zeros()
+                }
+            }
+            None => controller.step(&qm, &qdm, &desired).expect("step").torque,
+        };
+        // The supervisor runs while the drives deliver what they are given (not once the
+        // reaction has turned them off and the brake holds).
+        let drives_on = reactions.as_ref().is_none_or(|r| !r.is_off());
+        let out = if t >= s.supervise_from && drives_on {
+            supervisor.tick(&TickInput {
+                trig: &trig,
+                position: &qm,
+                velocity: &qdm,
+                applied_torque: &tau,
+                parameters: &identified,
+            })
+        } else {
+            TickOutput {
+                change: [0.0; 3],
+                armed: false,
+                event: None,
+            }
+        };
         each(t, &out);
+        if let (Some(r), Some(e)) = (reactions.as_mut(), out.event) {
+            r.on_event(
+                &e,
+                &ReactionInput {
+                    change: &out.change,
+                    ..reaction_input
+                },
+            );
+        }
+        last_change = out.change;
         if out.armed && t < start {
             for (worst, c) in quiet_change.iter_mut().zip(out.change) {
                 *worst = worst.max(c.abs());
@@ -233,6 +348,32 @@ pub fn run_with(s: &Scenario, mut each: impl FnMut(f64, &TickOutput<f64>)) -> Ru
                 t,
                 tip_deviation: (desired.position - true_tip).norm(),
             });
+        }
+        if let Some(r) = &reactions {
+            let name = state_name(r.active());
+            if record.phases.last().is_none_or(|(_, last)| *last != name) {
+                record.phases.push((t, name));
+            }
+            if r.is_active() && record.started.is_none() {
+                record.started = Some(t);
+                record.tip_at_start = Some(true_tip);
+            }
+            if let Some(start) = record.tip_at_start {
+                record.tip_fall = record.tip_fall.max(start.y - true_tip.y);
+                let resting = held || qd.abs().max() < 1e-3;
+                if resting && record.rest_at.is_none() {
+                    record.rest_at = Some(t);
+                }
+                if k % 100 == 0 {
+                    record.tip_trace.push((t, true_tip));
+                }
+            }
+        }
+        if let Some(since) = brake_since {
+            if !held && t - since >= s.brake_delay {
+                held = true;
+                record.braked_at = Some(t);
+            }
         }
         if let Some(w) = f.wall {
             if contact.is_none() && t >= w.from && true_tip.x < w.x {
@@ -249,6 +390,19 @@ pub fn run_with(s: &Scenario, mut each: impl FnMut(f64, &TickOutput<f64>)) -> Ru
             Some((from, m)) if t >= from => with_tip_payload(&s.plant, m),
             _ => s.plant,
         };
+        if let Some(w) = f.wall {
+            let kin = Kinematics::new(&g, &JointTrig::new(&q), &qd);
+            let depth = w.x - kin.position.x;
+            if t >= w.from && depth > 0.0 {
+                let push = (w.stiffness * depth - w.damping * (kin.jacobian * qd).x).max(0.0);
+                peak_contact_force = peak_contact_force.max(push);
+            }
+        }
+        if held {
+            // A perfect brake: the arm does not move.
+            x = SVector::<f64, 6>::from([q.x, q.y, q.z, 0.0, 0.0, 0.0]);
+            continue;
+        }
         let wall = f.wall;
         let rhs = |tt: f64, state: &SVector<f64, 6>| {
             let (qq, qqd) = split(state);
@@ -272,6 +426,8 @@ pub fn run_with(s: &Scenario, mut each: impl FnMut(f64, &TickOutput<f64>)) -> Ru
         quiet_change,
         load: supervisor.load(),
         supervisor,
+        peak_contact_force,
+        reaction: record,
     }
 }
 
