@@ -34,6 +34,7 @@ pub mod plant;
 pub mod scalar;
 pub mod stability;
 pub mod subtask;
+pub mod supervision;
 pub mod trajectory;
 
 pub use control::adaptation::{AdaptationConfig, Adaptive, ExactModel, ParameterBounds, ParameterLaw};

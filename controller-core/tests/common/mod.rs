@@ -67,7 +67,16 @@ pub fn adaptation(spec: &mut ControllerSpec<f64>) -> &mut AdaptationConfig<f64> 
 
 /// Plant state [θ, θ̇] → [θ̇, θ̈] under torque τ (the paper's arm, no faults).
 pub fn plant_rhs(state: &SVector<f64, 6>, tau: &Vector3<f64>) -> SVector<f64, 6> {
-    Plant::new(geometry(), params())
+    plant_rhs_with(&params(), state, tau)
+}
+
+/// [`plant_rhs`] for an arm with parameters `p` (a perturbed or loaded plant).
+pub fn plant_rhs_with(
+    p: &DynamicParameters<f64>,
+    state: &SVector<f64, 6>,
+    tau: &Vector3<f64>,
+) -> SVector<f64, 6> {
+    Plant::new(geometry(), *p)
         .derivative(0.0, state, tau)
         .expect("M is positive definite")
 }
