@@ -22,6 +22,15 @@ pub trait Real: RealField + Copy + PartialOrd {
     /// `self` clipped to [−limit, limit], and whether it was clipped; `limit` ≥ 0, `self`
     /// not NaN.
     fn clip(self, limit: Self) -> (Self, bool);
+    /// The largest torque overload (demand / limit) whose direction this type still resolves:
+    /// 10⁻⁴/ε (839 for f32, 4.5·10¹¹ for f64; see `Controller::saturate`).
+    fn resolved_overload() -> Self;
+    /// |self| > limit, or self is NaN; `limit` ≥ 0 (f32: one integer compare on the bits, as in
+    /// `clip`).
+    fn beyond(self, limit: Self) -> bool;
+    /// 32 bits that change whenever the value's bits change (f32: its bits; f64: the xor of
+    /// its halves): compares readings bit for bit without storing them (frozen-sensor check).
+    fn fingerprint(self) -> u32;
 }
 
 impl Real for f64 {
@@ -45,6 +54,10 @@ impl Real for f64 {
     fn exp_fast(self) -> f64 {
         libm::exp(self)
     }
+    #[inline]
+    fn resolved_overload() -> f64 {
+        1e-4 / f64::EPSILON
+    }
     #[inline(always)]
     fn clip(self, limit: f64) -> (f64, bool) {
         if self > limit {
@@ -54,6 +67,16 @@ impl Real for f64 {
         } else {
             (self, false)
         }
+    }
+    #[inline(always)]
+    fn beyond(self, limit: f64) -> bool {
+        let within = self.abs() <= limit;
+        !within
+    }
+    #[inline(always)]
+    fn fingerprint(self) -> u32 {
+        let bits = self.to_bits();
+        (bits ^ (bits >> 32)) as u32
     }
 }
 
@@ -78,6 +101,10 @@ impl Real for f32 {
     fn exp_fast(self) -> f32 {
         libm::expf(self)
     }
+    #[inline]
+    fn resolved_overload() -> f32 {
+        1e-4 / f32::EPSILON
+    }
     /// On the bit patterns: for non-negative floats the order of the magnitudes is the
     /// order of the bits, so one integer compare decides, and the clipped value is the
     /// limit with the sign of `self` (an M4F has no float min/max instruction).
@@ -88,6 +115,15 @@ impl Real for f32 {
         let over = bits & !SIGN > limit_bits;
         let out = if over { (bits & SIGN) | limit_bits } else { bits };
         (f32::from_bits(out), over)
+    }
+    /// NaN's magnitude bits are above every finite value's, so NaN is beyond any limit.
+    #[inline(always)]
+    fn beyond(self, limit: f32) -> bool {
+        self.to_bits() & 0x7fff_ffff > limit.to_bits()
+    }
+    #[inline(always)]
+    fn fingerprint(self) -> u32 {
+        self.to_bits()
     }
 }
 

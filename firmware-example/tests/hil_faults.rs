@@ -6,14 +6,15 @@
 
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
+use controller_core::plant::Plant;
 use controller_core::stability::ActuationDelay;
-use controller_core::{AnySubTask, ArmGeometry, Circle, Joint, JointTarget, Trajectory};
+use controller_core::{ArmGeometry, Circle, Joint, Trajectory};
 use firmware_example::board;
-use firmware_example::sim::{sim_encoders, sim_motors, Plant, Rig, SimEncoder, SimEncoders, SimMotors};
+use firmware_example::sim::{sim_encoders, sim_motors, Rig, SimEncoder, SimEncoders, SimMotors};
 use firmware_example::{Fault, ServoConfig, ServoLoop, State};
 use nalgebra::Vector3;
 
-type Servo = ServoLoop<SimEncoders, SimMotors, AnySubTask<f32>, Circle<f32>>;
+type Servo = board::Servo<SimEncoders, SimMotors, Circle<f32>>;
 
 const RATE_HZ: f32 = 10_000.0;
 const DT: f64 = 1e-4;
@@ -43,27 +44,22 @@ struct Hil {
     samples: Vec<Sample>,
 }
 
-fn subtask() -> AnySubTask<f32> {
-    AnySubTask::JointTarget(JointTarget {
-        joint: Joint::Second,
-        target: 1.0,
-    })
-}
-
 /// The board's loop at 10 kHz; `noise` counts of encoder noise (±, uniform) on every joint.
 fn hil(config: ServoConfig, noise: u16) -> Hil {
-    let rig = Rig {
-        plant: Plant::<f64>::paper(Vector3::from(board::HOME.map(f64::from))),
-        shaft_offsets: [0.7, -2.1, 3.0],
-        substeps: 1,
-    };
+    let rig = Rig::at_rest(
+        Plant::<f64>::paper(),
+        Vector3::from(board::HOME.map(f64::from)),
+        [0.7, -2.1, 3.0],
+        1,
+    );
     let mut encoders = sim_encoders(board::encoder());
     *encoders.0.spi_mut() = SimEncoder::new().with_noise(noise, 1);
     *encoders.1.spi_mut() = SimEncoder::new().with_noise(noise, 2);
     *encoders.2.spi_mut() = SimEncoder::new().with_noise(noise, 3);
     let mut servo = ServoLoop::new(
         config,
-        subtask(),
+        board::adaptation(),
+        board::null_space(),
         Circle::paper(),
         encoders,
         sim_motors(board::motor(), board::PWM_MAX),
@@ -93,7 +89,7 @@ fn outputs_safe(servo: &mut Servo) -> bool {
 
 /// True x and |x_d − x| at time `t`.
 fn true_error(rig: &Rig<f64>, t: f64) -> ([f64; 2], f64) {
-    let trig = JointTrig::new(&rig.plant.theta);
+    let trig = JointTrig::new(&rig.theta());
     let x = Kinematics::new(&ArmGeometry::<f64>::paper(), &trig, &Vector3::zeros()).position;
     ([x.x, x.y], (Circle::<f64>::paper().sample(t).position - x).norm())
 }
@@ -188,6 +184,23 @@ fn reference(seconds: f64) -> Hil {
     r
 }
 
+/// Writes what a test measured to `<target>/tmp/hil_faults/<test>.json` (SI units), from
+/// which `cargo xtask readme` fills the README's HIL fault table and `cargo xtask test`
+/// checks it is current.
+fn record(test: &str, values: &[(&str, f64)]) {
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("hil_faults");
+    let fields: Vec<String> = values.iter().map(|(k, v)| format!("\"{k}\": {v:e}")).collect();
+    let written = std::fs::create_dir_all(&dir).and_then(|()| {
+        std::fs::write(
+            dir.join(format!("{test}.json")),
+            format!("{{{}}}\n", fields.join(", ")),
+        )
+    });
+    if let Err(e) = written {
+        eprintln!("cannot record {test} in {}: {e}", dir.display());
+    }
+}
+
 const T_FAULT: f64 = 10.0;
 const K_FAULT: u32 = 100_000;
 
@@ -200,6 +213,7 @@ fn encoder_noise_of_five_counts_keeps_the_arm_within_0_7_mm() {
     h.run(20.0, |_, _| {});
     let e = h.max_error(10.0, 20.0);
     eprintln!("HIL noise ±5 counts: max|e| 10-20 s = {:.3} mm", e * 1e3);
+    record("encoder_noise", &[("max_error_m", e)]);
     assert_eq!(h.servo.state(), State::Armed);
     // The noise never looks like a corrupt frame to the plausibility check.
     assert_eq!(h.servo.counters().dropped_frames, 0);
@@ -228,6 +242,10 @@ fn a_burst_of_dropped_frames_moves_the_arm_less_than_10_um() {
         "HIL {n} dropped frames: deviation from the fault-free arm {:.2} µm in 0.1 s, {:.2} µm in 2 s",
         during * 1e6,
         after * 1e6
+    );
+    record(
+        "dropped_frames",
+        &[("deviation_0_1_s_m", during), ("deviation_2_s_m", after)],
     );
     assert_eq!(
         (h.servo.state(), h.servo.counters().dropped_frames),
@@ -268,6 +286,10 @@ fn a_corrupt_frame_is_dropped_by_the_plausibility_check() {
         checked * 1e6,
         unchecked * 1e3
     );
+    record(
+        "corrupt_frame",
+        &[("deviation_m", checked), ("deviation_unchecked_m", unchecked)],
+    );
     assert_eq!(u.servo.counters().dropped_frames, 0);
     assert!(checked < 30e-6, "{checked} m");
     assert!(unchecked > 10e-3, "{unchecked} m");
@@ -288,11 +310,15 @@ fn an_encoder_that_jumps_for_good_is_lost_within_five_ticks() {
     assert!(matches!(
         h.servo.fault(),
         Some(Fault::EncoderLost {
-            joint: 0,
+            joint: Joint::First,
             last: firmware_example::SampleError::Implausible
         })
     ));
     let ticks = ((safe - T_FAULT) / DT).round() as u32;
+    record(
+        "encoder_jumps",
+        &[("ticks", f64::from(ticks)), ("seconds", safe - T_FAULT)],
+    );
     assert_eq!(ticks, u32::from(h.servo.config().max_consecutive_bad_frames));
 }
 
@@ -327,7 +353,14 @@ fn a_stuck_encoder_on_joint_1_or_3_stalls_the_drive_and_trips_within_the_bound()
             joint + 1,
             error * 1e3
         );
-        assert_eq!(fault, Some(Fault::Stalled { joint: joint as u8 }));
+        if let Some(s) = safe {
+            record(
+                &format!("stuck_joint{}_noise{noise}", joint + 1),
+                &[("safe_after_s", s), ("max_error_m", error)],
+            );
+        }
+        let expected = Joint::from_index(joint).expect("a joint");
+        assert_eq!(fault, Some(Fault::Stalled { joint: expected }));
         assert_eq!(fault.map(|f| f.code()), Some(0x0600 | joint as u16));
         let safe = safe.expect("safe state");
         assert!(safe < bound, "joint {}: {safe} s", joint + 1);
@@ -342,7 +375,7 @@ fn a_payload_step_at_25_s_stays_within_5_mm_and_is_back_within_1_mm_in_2_5_s() {
     let mut h = hil(config(), 0);
     h.run(35.0, |k, h| {
         if k == 250_000 {
-            h.rig.plant.add_tip_mass(1.0);
+            h.rig.plant.add_tip_payload(1.0);
         }
     });
     let peak = h.max_error(25.0, 35.0);
@@ -352,6 +385,14 @@ fn a_payload_step_at_25_s_stays_within_5_mm_and_is_back_within_1_mm_in_2_5_s() {
         "HIL 1 kg payload at 25 s: max|e| {:.2} mm, within 1 mm after {back:.2} s, max|e| 30-35 s {:.3} mm",
         peak * 1e3,
         settled * 1e3
+    );
+    record(
+        "payload",
+        &[
+            ("peak_m", peak),
+            ("back_within_1_mm_s", back),
+            ("max_error_30_35_s_m", settled),
+        ],
     );
     assert_eq!(h.servo.state(), State::Armed);
     assert!(h.max_error(20.0, 25.0) < 0.3e-3);
@@ -383,6 +424,15 @@ fn a_drive_current_limit_below_the_holding_torque_clips_without_a_fault_and_reco
         "HIL 8 A foldback 15-15.2 s: {clipped} ticks clipped, max|e| {:.1} mm, {:.2} mm after 16 s, within 1 mm {back:.2} s after",
         peak * 1e3,
         after * 1e3
+    );
+    record(
+        "current_limit",
+        &[
+            ("ticks_clipped", clipped as f64),
+            ("peak_m", peak),
+            ("max_error_after_16_s_m", after),
+            ("back_within_1_mm_s", back),
+        ],
     );
     assert_eq!(h.servo.state(), State::Armed);
     // The drive clipped on (nearly) every tick of the window, and never wrote more than 8 A.

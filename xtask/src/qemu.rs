@@ -1,15 +1,16 @@
-//! `cargo xtask qemu`: the firmware closed loop on QEMU mps2-an386 (Cortex-M4F).
+//! `cargo xtask qemu [--start-time S]`: the firmware closed loop on QEMU netduinoplus2 (an
+//! STM32F405, Cortex-M4F).
 //!
 //! Builds `firmware-example`'s `qemu-closed-loop` binary for thumbv7em-none-eabihf in
 //! release, runs it under QEMU with `-icount` (simulated time = instruction time, so the run
 //! is deterministic), decodes its defmt output with `defmt-print`, and ends with
-//! `qemu closed loop: max|e| 10-20 s = <value> mm, faults = <n>`.
+//! `qemu closed loop: max|e| 10-20 s = <value> mm, faults = <n>`. `--start-time S` starts
+//! the loop's trajectory clock at S seconds (passed as the semihosting command line).
 
-use crate::setup::{cargo, describe, ensure_defmt_print, ensure_qemu, ensure_thumb_target, root, run as sh};
-use std::io::{BufRead, BufReader};
-use std::process::{Command, Stdio};
-use std::sync::mpsc;
-use std::time::{Duration, Instant};
+use crate::emulator::Qemu;
+use crate::setup::{cargo, ensure_defmt_print, ensure_qemu, ensure_thumb_target, run as sh, target_dir};
+use serde::{Deserialize, Serialize};
+use std::time::Duration;
 
 const TARGET: &str = "thumbv7em-none-eabihf";
 const BIN: &str = "qemu-closed-loop";
@@ -22,7 +23,7 @@ pub const MAX_ERROR_BOUND_MM: f64 = 1.0;
 const WALL_LIMIT: Duration = Duration::from_secs(300);
 
 /// The numbers of the `RESULT` line.
-#[derive(Debug, Default, Clone, PartialEq)]
+#[derive(Debug, Default, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Outcome {
     pub max_error_mm: f64,
     pub faults: u64,
@@ -60,6 +61,11 @@ fn parse(line: &str) -> Result<Outcome, String> {
 
 /// Builds and runs the closed loop; returns its result line's numbers.
 pub fn closed_loop() -> Result<Outcome, String> {
+    closed_loop_at("0")
+}
+
+/// The closed loop with its trajectory clock started at `start_time` seconds.
+pub fn closed_loop_at(start_time: &str) -> Result<Outcome, String> {
     ensure_thumb_target()?;
     ensure_qemu()?;
     ensure_defmt_print()?;
@@ -75,88 +81,45 @@ pub fn closed_loop() -> Result<Outcome, String> {
         ])
         .args(["--target", TARGET, "--release"])
         .env("DEFMT_LOG", "info"))?;
-    let target_dir = std::env::var_os("CARGO_TARGET_DIR")
-        .map(std::path::PathBuf::from)
-        .map(|d| if d.is_absolute() { d } else { root().join(d) })
-        .unwrap_or_else(|| root().join("target"));
-    let elf = target_dir.join(TARGET).join("release").join(BIN);
-
-    let mut qemu = Command::new("qemu-system-arm");
-    qemu.args([
-        "-M",
-        "mps2-an386",
-        "-nographic",
-        "-monitor",
-        "none",
-        "-serial",
-        "none",
-    ])
-    .args(["-semihosting-config", "enable=on,target=native"])
-    .args(["-icount", &format!("shift={ICOUNT_SHIFT},align=off,sleep=off")])
-    .arg("-kernel")
-    .arg(&elf)
-    .stdin(Stdio::null())
-    .stdout(Stdio::piped());
-    eprintln!("+ {} | defmt-print -e {}", describe(&qemu), elf.display());
-    let started = Instant::now();
-    let mut qemu = qemu
-        .spawn()
-        .map_err(|e| format!("cannot start qemu-system-arm: {e}"))?;
-    let qemu_out = qemu.stdout.take().ok_or("no stdout from QEMU")?;
-    let mut decoder = Command::new("defmt-print")
-        .arg("-e")
-        .arg(&elf)
-        .stdin(qemu_out)
-        .stdout(Stdio::piped())
-        .spawn()
-        .map_err(|e| format!("cannot start defmt-print: {e}"))?;
-    let decoded = decoder.stdout.take().ok_or("no stdout from defmt-print")?;
-
-    let (tx, rx) = mpsc::channel();
-    std::thread::spawn(move || {
-        for line in BufReader::new(decoded).lines().map_while(Result::ok) {
-            if tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
-    let mut result = None;
+    let elf = target_dir().join(TARGET).join("release").join(BIN);
+    let start_arg = format!("start-time={start_time}");
     let mut errors = Vec::new();
-    loop {
-        match rx.recv_timeout(Duration::from_millis(200)) {
-            Ok(line) => {
-                eprintln!("  {line}");
-                if let Some(pos) = line.find("RESULT ") {
-                    result = Some(line[pos..].to_string());
-                } else if line.contains("ERROR") {
-                    errors.push(line);
-                }
-            }
-            Err(mpsc::RecvTimeoutError::Disconnected) => break,
-            Err(mpsc::RecvTimeoutError::Timeout) => {
-                if started.elapsed() > WALL_LIMIT {
-                    let _ = qemu.kill();
-                    let _ = decoder.kill();
-                    return Err(format!(
-                        "QEMU still running after {} s: killed",
-                        WALL_LIMIT.as_secs()
-                    ));
-                }
-            }
+    let finished = Qemu {
+        machine: "netduinoplus2",
+        kernel: &elf,
+        icount_shift: Some(ICOUNT_SHIFT),
+        args: &[BIN, &start_arg],
+        extra: &[],
+        defmt: true,
+        wall_limit: WALL_LIMIT,
+    }
+    .run(&mut |line| {
+        eprintln!("  {line}");
+        if !line.contains("RESULT ") && line.contains("ERROR") {
+            errors.push(line.to_string());
         }
-    }
-    let status = qemu.wait().map_err(|e| format!("waiting for QEMU: {e}"))?;
-    let _ = decoder.wait();
-    let wall = started.elapsed().as_secs_f64();
-    if !status.success() {
-        return Err(format!(
-            "the firmware exited with {status} (semihosting exit status); errors: {errors:?}"
-        ));
-    }
-    let line = result.ok_or("the firmware printed no RESULT line")?;
+    })
+    .map_err(|e| format!("{e}\nerrors: {errors:?}"))?;
+    let line = finished
+        .lines
+        .iter()
+        .rev()
+        .find_map(|l| l.find("RESULT ").map(|pos| l[pos..].to_string()))
+        .ok_or("the firmware printed no RESULT line")?;
     let mut outcome = parse(&line)?;
-    outcome.wall_seconds = wall;
+    outcome.wall_seconds = finished.wall_seconds;
+    let path = outcome_path();
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
+    }
+    let text = serde_json::to_string_pretty(&outcome).map_err(|e| e.to_string())?;
+    std::fs::write(&path, text + "\n").map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     Ok(outcome)
+}
+
+/// The last closed loop's numbers, for the README's generated sections.
+pub fn outcome_path() -> std::path::PathBuf {
+    target_dir().join("qemu").join("closed-loop.json")
 }
 
 fn summary(o: &Outcome) -> String {
@@ -167,10 +130,23 @@ fn summary(o: &Outcome) -> String {
 }
 
 pub fn run(args: &[String]) -> Result<(), String> {
-    if let Some(a) = args.first() {
-        return Err(format!("`cargo xtask qemu` takes no arguments (got `{a}`)"));
-    }
-    let o = closed_loop()?;
+    let start_time = match args {
+        [] => "0".to_string(),
+        [flag, s]
+            if flag == "--start-time"
+                && !s.is_empty()
+                && s.chars().all(|c| c.is_ascii_digit() || c == '.') =>
+        {
+            s.clone()
+        }
+        _ => {
+            return Err(format!(
+                "usage: `cargo xtask qemu [--start-time SECONDS]` (got `{}`)",
+                args.join(" ")
+            ))
+        }
+    };
+    let o = closed_loop_at(&start_time)?;
     eprintln!(
         "  {} steps at 10 kHz of simulated time in {:.1} s wall; step max {} of {} instructions; \
          {} frames dropped",
@@ -210,7 +186,7 @@ pub fn thumb_builds() -> Result<(), String> {
 /// Part of `cargo xtask test`: the MCU builds, then the closed loop must track (max|e| after
 /// 10 s below [`MAX_ERROR_BOUND_MM`]) with no fault, every injected bad frame dropped, every
 /// step run and no simulation overrun.
-pub fn check_in_test() -> Result<(), String> {
+pub fn check_in_test() -> Result<Outcome, String> {
     thumb_builds()?;
     let o = closed_loop()?;
     println!("{} ({:.1} s wall)", summary(&o), o.wall_seconds);
@@ -242,7 +218,7 @@ pub fn check_in_test() -> Result<(), String> {
         ));
     }
     if problems.is_empty() {
-        Ok(())
+        Ok(o)
     } else {
         Err(format!("QEMU closed loop failed: {}", problems.join("; ")))
     }

@@ -2,6 +2,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::sync::OnceLock;
 
 /// The workspace root (xtask lives one level below it).
 pub fn root() -> PathBuf {
@@ -9,6 +10,32 @@ pub fn root() -> PathBuf {
         .parent()
         .map(Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from("."))
+}
+
+/// Cargo's target directory: `CARGO_TARGET_DIR` if set (relative to the workspace root),
+/// otherwise what `cargo metadata` says (which also honours `build.target-dir` in a config
+/// file), otherwise `<root>/target`. Every path under `target/` in the xtask comes from here.
+pub fn target_dir() -> PathBuf {
+    static DIR: OnceLock<PathBuf> = OnceLock::new();
+    DIR.get_or_init(|| {
+        if let Some(d) = std::env::var_os("CARGO_TARGET_DIR").map(PathBuf::from) {
+            return if d.is_absolute() { d } else { root().join(d) };
+        }
+        let metadata = cargo()
+            .args(["metadata", "--format-version", "1", "--no-deps"])
+            .current_dir(root())
+            .output()
+            .ok()
+            .filter(|o| o.status.success())
+            .and_then(|o| serde_json::from_slice::<serde_json::Value>(&o.stdout).ok());
+        metadata
+            .as_ref()
+            .and_then(|m| m.get("target_directory"))
+            .and_then(|d| d.as_str())
+            .map(PathBuf::from)
+            .unwrap_or_else(|| root().join("target"))
+    })
+    .clone()
 }
 
 /// Runs a command in the workspace root, echoing it; an error if it fails.
@@ -69,10 +96,20 @@ fn have(program: &str) -> bool {
 pub fn ensure_thumb_target() -> Result<(), String> {
     let installed =
         output(Command::new("rustup").args(["target", "list", "--installed"])).unwrap_or_default();
-    if installed.lines().any(|l| l.trim() == "thumbv7em-none-eabihf") {
+    if !installed.lines().any(|l| l.trim() == "thumbv7em-none-eabihf") {
+        run(Command::new("rustup").args(["target", "add", "thumbv7em-none-eabihf"]))?;
+    }
+    ensure_flip_link()
+}
+
+/// `cargo install flip-link --locked` unless it is on PATH: `.cargo/config.toml` links
+/// every thumbv7em binary through it (stack-overflow protection).
+pub fn ensure_flip_link() -> Result<(), String> {
+    let found = Command::new("flip-link").arg("--help").output().is_ok();
+    if found {
         return Ok(());
     }
-    run(Command::new("rustup").args(["target", "add", "thumbv7em-none-eabihf"]))
+    run(cargo().args(["install", "flip-link", "--locked"]))
 }
 
 /// `apt-get install -y qemu-system-arm` unless `qemu-system-arm` answers.

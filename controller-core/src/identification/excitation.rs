@@ -9,7 +9,7 @@
 //! number (`host-sim excite`); the null-space motion that goes with them is the controller's.
 
 use crate::scalar::Real;
-use crate::trajectory::{DesiredSample, Trajectory};
+use crate::trajectory::{DesiredSample, Recurrence, Trajectory, RAMP_DONE};
 use nalgebra::Vector2;
 
 /// Harmonics of [`FourierTrajectory`].
@@ -32,6 +32,24 @@ pub struct FourierTrajectory<T> {
 }
 
 impl<T: Real> Trajectory<T> for FourierTrajectory<T> {
+    /// Periodic with 2π/|ω_f| once the ramp is over (k t³ ≥ 746, as for the circle: g = 1
+    /// exactly), so a `TrajectoryClock` keeps long runs exact.
+    fn recurrence(&self) -> Recurrence {
+        let (k, w) = (self.ramp_rate.to_f64(), self.base_frequency.to_f64());
+        if !(k.is_finite() && w.is_finite()) || k <= 0.0 {
+            return Recurrence::Never;
+        }
+        let from = libm::cbrt(RAMP_DONE / k);
+        if w == 0.0 {
+            Recurrence::Constant { from }
+        } else {
+            Recurrence::Periodic {
+                from,
+                period: core::f64::consts::TAU / libm::fabs(w),
+            }
+        }
+    }
+
     fn sample(&self, t: T) -> DesiredSample<T> {
         let k = self.ramp_rate;
         let t2 = t * t;

@@ -1,9 +1,10 @@
-//! Helpers shared by the verification tests: the paper's set-up, a plant and RK4.
+//! Helpers shared by the verification tests: the paper's set-up, and the plant and RK4 of
+//! `controller_core::plant` with infallible signatures.
 #![allow(dead_code)]
 
-use controller_core::model::dynamics::forward_dynamics;
-use controller_core::model::trig::JointTrig;
+use controller_core::plant::{rk4_step, Plant};
 use controller_core::*;
+use core::convert::Infallible;
 use nalgebra::{SVector, Vector3};
 
 pub fn geometry() -> ArmGeometry<f64> {
@@ -21,36 +22,74 @@ pub fn paper_subtask() -> AnySubTask<f64> {
     })
 }
 
-/// An exact-model configuration with wide limits (the identities hold for unclipped τ).
-pub fn exact_config(law: NullSpaceLaw) -> ControllerConfig<f64> {
-    let mut c = ControllerConfig::paper_adaptive(1e-4);
-    c.model = ModelKnowledge::Exact(params());
-    c.null_space = law;
-    c.torque_limit = [1e9; 3];
-    c
+/// Law (23) with the paper's sub-task.
+pub fn asymptotic() -> NullSpaceChoice<f64> {
+    NullSpaceChoice::Asymptotic {
+        subtask: paper_subtask(),
+    }
 }
 
-/// Plant state [θ, θ̇] → [θ̇, θ̈] under torque τ.
+/// Remark 4's law with the paper's sub-task.
+pub fn remark4() -> NullSpaceChoice<f64> {
+    NullSpaceChoice::Remark4 {
+        subtask: paper_subtask(),
+    }
+}
+
+/// An exact-model controller with wide limits (the identities hold for unclipped τ).
+pub fn exact_spec(null_space: NullSpaceChoice<f64>) -> ControllerSpec<f64> {
+    let mut s = ControllerSpec::paper_adaptive(1e-4);
+    s.model = ModelKnowledge::Exact(params());
+    s.null_space = null_space;
+    s.config.torque_limit = [1e9; 3];
+    s
+}
+
+/// [`exact_spec`] built.
+pub fn exact(null_space: NullSpaceChoice<f64>) -> AnyController<f64> {
+    AnyController::new(exact_spec(null_space)).expect("valid")
+}
+
+/// The paper's adaptive controller (set 2) at 10 kHz with its parameters changed by `edit`.
+pub fn adaptive_with(edit: impl FnOnce(&mut ControllerSpec<f64>)) -> AnyController<f64> {
+    let mut s = ControllerSpec::paper_adaptive(1e-4);
+    edit(&mut s);
+    AnyController::new(s).expect("valid")
+}
+
+/// The adaptation settings of a spec (panics for an exact-model spec: tests only).
+pub fn adaptation(spec: &mut ControllerSpec<f64>) -> &mut AdaptationConfig<f64> {
+    match &mut spec.model {
+        ModelKnowledge::Adaptive(a) => a,
+        ModelKnowledge::Exact(_) => panic!("not adaptive"),
+    }
+}
+
+/// Plant state [θ, θ̇] → [θ̇, θ̈] under torque τ (the paper's arm, no faults).
 pub fn plant_rhs(state: &SVector<f64, 6>, tau: &Vector3<f64>) -> SVector<f64, 6> {
-    let q = Vector3::new(state[0], state[1], state[2]);
-    let qd = Vector3::new(state[3], state[4], state[5]);
-    let trig = JointTrig::new(&q);
-    let qdd = forward_dynamics(&geometry(), &params(), &trig, &qd, tau).expect("M is positive definite");
-    SVector::<f64, 6>::from([qd.x, qd.y, qd.z, qdd.x, qdd.y, qdd.z])
+    plant_rhs_with(&params(), state, tau)
 }
 
-/// One classical RK4 step of dx/dt = f(t, x).
+/// [`plant_rhs`] for an arm with parameters `p` (a perturbed or loaded plant).
+pub fn plant_rhs_with(
+    p: &DynamicParameters<f64>,
+    state: &SVector<f64, 6>,
+    tau: &Vector3<f64>,
+) -> SVector<f64, 6> {
+    Plant::new(geometry(), *p)
+        .derivative(0.0, state, tau)
+        .expect("M is positive definite")
+}
+
+/// One RK4 step of dx/dt = f(t, x).
 pub fn rk4<const N: usize>(
     f: &impl Fn(f64, &SVector<f64, N>) -> SVector<f64, N>,
     t: f64,
     x: &SVector<f64, N>,
     h: f64,
 ) -> SVector<f64, N> {
-    let k1 = f(t, x);
-    let k2 = f(t + h / 2.0, &(x + k1 * (h / 2.0)));
-    let k3 = f(t + h / 2.0, &(x + k2 * (h / 2.0)));
-    let k4 = f(t + h, &(x + k3 * h));
-    x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0)
+    let mut f = |t: f64, x: &SVector<f64, N>| Ok::<_, Infallible>(f(t, x));
+    rk4_step(&mut f, t, x, h).unwrap_or_else(|e| match e {})
 }
 
 pub fn split(state: &SVector<f64, 6>) -> (Vector3<f64>, Vector3<f64>) {

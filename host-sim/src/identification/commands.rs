@@ -115,7 +115,8 @@ pub fn identify(
     let log = log::read(path)?;
     if log.state == StateColumns::True {
         eprintln!(
-            "note: {} has no measured columns (theta_meas*, dtheta_meas*): using the true theta, dtheta",
+            "note: {} has no measured columns (theta_meas*, dtheta_meas*): using theta*, dtheta* — the \
+             measured values in a board's log (servoctl), the true state in an older host-sim log",
             path.display()
         );
     }

@@ -48,7 +48,8 @@ pub struct Limits {
     pub speed: [f64; 3],
     /// |τᵢ| limits (prior model), N·m.
     pub torque: [f64; 3],
-    /// det(JJᵀ) lower limit, m⁴ (twice the controller's damping threshold by default).
+    /// det(JJᵀ) lower limit, m⁴ (by default above the controller's damping threshold, 10⁻³L⁴
+    /// = 1.26·10⁻³ m⁴ for the paper's arm, so J⁺ is exact along the motion).
     pub manipulability_sq: f64,
 }
 
@@ -192,12 +193,13 @@ fn reference_rates(
     let trig = JointTrig::new(theta);
     let desired = trajectory.sample(t);
     let kin0 = Kinematics::new(&options.geometry, &trig, &Vector3::zeros());
-    let pinv0 = PseudoInverse::new(&kin0, &SingularityConfig::default());
+    let thresholds = SingularityConfig::default().for_arm(&options.geometry);
+    let pinv0 = PseudoInverse::new(&kin0, &thresholds);
     let e = desired.position - kin0.position;
     let z = desired.velocity + e * options.alpha;
     let rate = pinv0.times(&z);
     let kin = Kinematics::new(&options.geometry, &trig, &rate);
-    let pinv = PseudoInverse::new(&kin, &SingularityConfig::default());
+    let pinv = PseudoInverse::new(&kin, &thresholds);
     let z_dot = desired.acceleration + (desired.velocity - kin.jacobian * rate) * options.alpha;
     (rate, pinv.rate_times(&kin, &z, &z_dot), pinv.manipulability_sq)
 }

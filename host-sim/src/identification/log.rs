@@ -9,7 +9,8 @@ use std::path::Path;
 pub enum StateColumns {
     /// `theta_meas*`, `dtheta_meas*`: what the controller measured (noise, quantisation).
     Measured,
-    /// `theta*`, `dtheta*`: the true state (an older log without measured columns).
+    /// `theta*`, `dtheta*`: the true state in a host-sim log without measured columns; what
+    /// the board measured in a board's log (servoctl writes no separate measured columns).
     True,
 }
 
