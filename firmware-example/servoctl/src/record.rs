@@ -2,9 +2,10 @@
 //! and 9-digit numbers), so that a run on the board can be drawn like a simulated one.
 //!
 //! What a board cannot know is written as `NaN`: `V` and `V1` need the true parameters φ
-//! and `r1..3` the controller's internal r. `t` is the time since the first recorded
-//! sample (servo ticks × T_s); `x, z` come from θ through the board's link lengths, and
-//! `xd, zd` = x + e.
+//! and `r1..3` the controller's internal r. `theta*`, `dtheta*` and `theta_meas*`,
+//! `dtheta_meas*` are both the measured state (a simulation logs its true state in the
+//! first). `t` is the time since the first recorded sample (servo ticks × T_s); `x, z` come
+//! from θ through the board's link lengths, and `xd, zd` = x + e.
 
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
@@ -14,10 +15,12 @@ use nalgebra::Vector3;
 use std::io::{self, Write};
 
 /// host-sim's CSV columns, in order.
+#[rustfmt::skip]
 pub const CSV_COLUMNS: &[&str] = &[
     "t", "theta1", "theta2", "theta3", "dtheta1", "dtheta2", "dtheta3", "x", "z", "xd", "zd", "e_x", "e_z",
     "y_s", "tau1", "tau2", "tau3", "phihat1", "phihat2", "phihat3", "phihat4", "phihat5", "phihat6",
     "phihat7", "phihat8", "phihat9", "phihat10", "phihat11", "phihat12", "V", "V1", "r1", "r2", "r3",
+    "theta_meas1", "theta_meas2", "theta_meas3", "dtheta_meas1", "dtheta_meas2", "dtheta_meas3",
 ];
 
 /// host-sim's number format: 9 significant digits, trailing zeros dropped.
@@ -90,6 +93,10 @@ impl<W: Write> CsvRecorder<W> {
         fields.extend(t.torque.map(f64::from));
         fields.extend(t.parameters.map(f64::from));
         fields.extend([f64::NAN; 5]);
+        // The board knows only what it measured: the measured columns (what `host-sim
+        // identify` reads) repeat θ and θ̇.
+        fields.extend(t.theta.map(f64::from));
+        fields.extend(t.theta_dot.map(f64::from));
         let line: Vec<String> = fields.iter().map(|v| format_number(*v)).collect();
         writeln!(self.out, "{}", line.join(","))?;
         self.rows += 1;

@@ -287,8 +287,13 @@ fn the_csv_has_host_sims_schema_and_numbers() {
     );
     assert!((xd - x - ex).abs() < 1e-8 && (zd - z - ez).abs() < 1e-8);
     assert!(
-        first[29..].iter().all(|v| v.is_nan()),
+        first[29..34].iter().all(|v| v.is_nan()),
         "V, V1, r: not observable on a board"
+    );
+    assert_eq!(
+        first[34..40],
+        first[1..7],
+        "the measured columns are θ, θ̇ as measured"
     );
     let second: Vec<f64> = lines
         .next()
