@@ -15,6 +15,7 @@
 //! | Section V desired circle | [`trajectory`] |
 //! | sampled-data stability of K_r vs T_s (not in the paper) | [`stability`] |
 //! | (1) with the true parameters and the world's faults, RK4: the simulated arm | [`plant`] |
+//! | identification: filtered regressor, recursive least squares, composite term, excitation (not in the paper) | [`identification`] |
 #![cfg_attr(not(test), no_std)]
 #![forbid(unsafe_code)]
 #![warn(missing_docs)]
@@ -27,6 +28,7 @@
 
 pub mod control;
 pub mod error;
+pub mod identification;
 pub mod joint;
 pub mod linalg;
 pub mod model;

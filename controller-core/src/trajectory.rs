@@ -7,6 +7,7 @@
 //! and, past that point, only the phase within the period in fixed point: the time it hands to
 //! [`Trajectory::sample`] is as precise after 30 days as after 10 s.
 
+use crate::identification::excitation::FourierTrajectory;
 use crate::scalar::Real;
 use nalgebra::Vector2;
 
@@ -262,7 +263,7 @@ impl<T: Real> Circle<T> {
 
 /// k t³ past which e^(−k t³) underflows to exactly 0 in f64 (below −745.13) and in f32: the
 /// ramp's g = 1, g′ = g″ = 0 exactly, so the circle repeats exactly, not just to rounding.
-const RAMP_DONE: f64 = 746.0;
+pub(crate) const RAMP_DONE: f64 = 746.0;
 
 impl<T: Real> Trajectory<T> for Circle<T> {
     /// Periodic with 2π/|ω| once the start-up ramp is over (k t³ ≥ 746: 13.6 s for the
@@ -373,6 +374,8 @@ pub enum AnyTrajectory<T> {
     Quintic(QuinticMove<T>),
     /// Hold one point.
     Hold([T; 2]),
+    /// See [`FourierTrajectory`] (exciting motion for identification).
+    Fourier(FourierTrajectory<T>),
 }
 
 impl<T: Real> Trajectory<T> for AnyTrajectory<T> {
@@ -381,6 +384,7 @@ impl<T: Real> Trajectory<T> for AnyTrajectory<T> {
             AnyTrajectory::Circle(c) => c.recurrence(),
             AnyTrajectory::Quintic(q) => q.recurrence(),
             AnyTrajectory::Hold(_) => Recurrence::Constant { from: 0.0 },
+            AnyTrajectory::Fourier(f) => f.recurrence(),
         }
     }
 
@@ -389,6 +393,7 @@ impl<T: Real> Trajectory<T> for AnyTrajectory<T> {
             AnyTrajectory::Circle(c) => c.sample(t),
             AnyTrajectory::Quintic(q) => q.sample(t),
             AnyTrajectory::Hold(p) => DesiredSample::hold(Vector2::new(p[0], p[1])),
+            AnyTrajectory::Fourier(f) => f.sample(t),
         }
     }
 }

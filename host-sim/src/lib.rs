@@ -5,6 +5,7 @@
 
 pub mod commands;
 pub mod faults;
+pub mod identification;
 pub mod model;
 pub mod ode;
 pub mod output;
