@@ -39,7 +39,10 @@ pub mod subtask;
 pub mod supervision;
 pub mod trajectory;
 
-pub use control::adaptation::{AdaptationConfig, Adaptive, ExactModel, ParameterBounds, ParameterLaw};
+pub use control::adaptation::{
+    AdaptationConfig, Adaptive, Composite, CompositeConfig, ExactModel, ParameterBounds, ParameterLaw,
+    StepSignals,
+};
 pub use control::any::{AnyController, ControllerSpec, ModelKnowledge, NullSpaceChoice};
 pub use control::config::{ControllerConfig, Gains, InputLimits};
 pub use control::controller::{Controller, StepDiagnostics, StepOutput, TaskController};

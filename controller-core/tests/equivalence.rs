@@ -260,7 +260,9 @@ fn step_is_the_law_then_the_clip_then_the_euler_update() {
     subtasks.extend([tool, band]);
     let mut clipped = 0;
     let mut variants = std::collections::BTreeSet::new();
-    for adaptive in [false, true] {
+    // The composite law's prediction term stays off until its filter has settled (7/λ =
+    // 3.5 s, far more than the 40 ticks here), so its step is the plain one too.
+    for (adaptive, composite) in [(false, false), (true, false), (true, true)] {
         let mut choices = vec![NullSpaceChoice::None];
         for subtask in &subtasks {
             choices.push(NullSpaceChoice::Asymptotic { subtask: *subtask });
@@ -274,8 +276,19 @@ fn step_is_the_law_then_the_clip_then_the_euler_update() {
             if !adaptive {
                 spec.model = ModelKnowledge::Exact(params());
             }
+            if composite {
+                spec.model = ModelKnowledge::Composite {
+                    adaptation: AdaptationConfig::paper(),
+                    composite: CompositeConfig {
+                        filter_bandwidth: 2.0,
+                        prediction_weight: 0.1,
+                    },
+                };
+            }
             let gamma_dt = match &spec.model {
-                ModelKnowledge::Adaptive(a) => a.gamma * spec.config.sample_period,
+                ModelKnowledge::Adaptive(a) | ModelKnowledge::Composite { adaptation: a, .. } => {
+                    a.gamma * spec.config.sample_period
+                }
                 ModelKnowledge::Exact(_) => ParameterVector::zeros(),
             };
             let mut c = AnyController::new(spec).expect("valid");
@@ -284,7 +297,7 @@ fn step_is_the_law_then_the_clip_then_the_euler_update() {
                 c.set_parameters(params().to_vector() * 0.8).expect("valid");
             }
             for (k, (theta, theta_dot, desired)) in states().enumerate() {
-                let what = format!("{null_space:?} adaptive={adaptive} state {k}");
+                let what = format!("{null_space:?} adaptive={adaptive} composite={composite} state {k}");
                 let phi = *c.parameters();
                 let ev = c
                     .evaluate_with(&phi, &theta, &theta_dot, &desired)
@@ -332,7 +345,7 @@ fn step_is_the_law_then_the_clip_then_the_euler_update() {
     );
     assert_eq!(
         variants.len(),
-        12,
+        18,
         "every AnyController variant is exercised: {variants:?}"
     );
 }

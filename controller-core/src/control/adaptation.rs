@@ -1,9 +1,14 @@
-//! Where Yφ's parameters come from: known (17) or adapted by (35). The first type parameter of
+//! Where Yφ's parameters come from: known (17), adapted by (35), or adapted by (35) plus the
+//! prediction error of the filtered model (composite adaptation). The first type parameter of
 //! [`crate::Controller`].
 
+use super::config::ControllerConfig;
 use crate::error::{ConfigError, StepError};
-use crate::model::params::{DynamicParameters, ParameterVector, PARAMETER_COUNT};
+use crate::identification::compact_filter::CompactFilter;
+use crate::identification::filtered_regressor::FilterState;
+use crate::model::params::{ArmGeometry, DynamicParameters, ParameterVector, PARAMETER_COUNT};
 use crate::model::regressor::Regressor;
+use crate::model::trig::JointTrig;
 use crate::scalar::Real;
 use nalgebra::Vector3;
 
@@ -84,6 +89,17 @@ impl<T: Real> AdaptationConfig<T> {
     }
 }
 
+/// What a step measured and applied this tick, for a law that needs more than Y and r.
+#[derive(Clone, Copy, Debug)]
+pub struct StepSignals<'a, T> {
+    /// Sines and cosines of the measured θ.
+    pub trig: &'a JointTrig<T>,
+    /// The measured θ̇, rad/s.
+    pub theta_dot: &'a Vector3<T>,
+    /// τ after the clip: what the drive holds until the next tick, N·m.
+    pub torque: &'a Vector3<T>,
+}
+
 /// Where the law's parameter vector comes from, and how it moves.
 pub trait ParameterLaw<T: Real> {
     /// `true` if the parameters move (the step then computes Yᵀr).
@@ -92,8 +108,9 @@ pub trait ParameterLaw<T: Real> {
     /// Checks the law's own settings; the error names the field.
     fn validate(&self) -> Result<(), ConfigError>;
 
-    /// Called once by [`crate::Controller::new`] with the sample period T_s.
-    fn prepare(&mut self, sample_period: T);
+    /// Called once by [`crate::Controller::new`] with the validated configuration (T_s, the
+    /// geometry); refused if the law's settings do not fit it.
+    fn prepare(&mut self, config: &ControllerConfig<T>) -> Result<(), ConfigError>;
 
     /// φ (known) or φ̂ (the current estimate).
     fn parameters(&self) -> &ParameterVector<T>;
@@ -102,7 +119,8 @@ pub trait ParameterLaw<T: Real> {
     /// outside the bounds, and always for a known φ.
     fn set_parameters(&mut self, phi: ParameterVector<T>) -> Result<(), ConfigError>;
 
-    /// φ̂̇ = Γ Yᵀ r (35) at one evaluation; zero when φ is known.
+    /// φ̂̇ = Γ Yᵀ r (35) at one evaluation; zero when φ is known. (Composite adaptation adds a
+    /// term that needs the filter's state: [`Composite::prediction_rate`].)
     fn rate(&self, regressor: &Regressor<T>, filtered_error: &Vector3<T>) -> ParameterVector<T>;
 
     /// One sample of the discrete update after a step whose τ was (or was not) clipped;
@@ -112,6 +130,7 @@ pub trait ParameterLaw<T: Real> {
         &mut self,
         regressor: &Regressor<T>,
         filtered_error: &Vector3<T>,
+        signals: &StepSignals<'_, T>,
         saturated: bool,
     ) -> Result<bool, StepError>;
 }
@@ -142,7 +161,9 @@ impl<T: Real> ParameterLaw<T> for ExactModel<T> {
         }
     }
 
-    fn prepare(&mut self, _: T) {}
+    fn prepare(&mut self, _: &ControllerConfig<T>) -> Result<(), ConfigError> {
+        Ok(())
+    }
 
     #[inline(always)]
     fn parameters(&self) -> &ParameterVector<T> {
@@ -158,7 +179,13 @@ impl<T: Real> ParameterLaw<T> for ExactModel<T> {
     }
 
     #[inline(always)]
-    fn update(&mut self, _: &Regressor<T>, _: &Vector3<T>, _: bool) -> Result<bool, StepError> {
+    fn update(
+        &mut self,
+        _: &Regressor<T>,
+        _: &Vector3<T>,
+        _: &StepSignals<'_, T>,
+        _: bool,
+    ) -> Result<bool, StepError> {
         Ok(false)
     }
 }
@@ -195,8 +222,9 @@ impl<T: Real> ParameterLaw<T> for Adaptive<T> {
         self.config.validate()
     }
 
-    fn prepare(&mut self, sample_period: T) {
-        self.gamma_dt = self.config.gamma * sample_period;
+    fn prepare(&mut self, config: &ControllerConfig<T>) -> Result<(), ConfigError> {
+        self.gamma_dt = self.config.gamma * config.sample_period;
+        Ok(())
     }
 
     #[inline(always)]
@@ -237,14 +265,24 @@ impl<T: Real> ParameterLaw<T> for Adaptive<T> {
         &mut self,
         regressor: &Regressor<T>,
         filtered_error: &Vector3<T>,
+        _: &StepSignals<'_, T>,
         saturated: bool,
     ) -> Result<bool, StepError> {
         if saturated && self.config.freeze_when_saturated {
             return Ok(true);
         }
+        let direction: [T; PARAMETER_COUNT] = regressor.transpose_times(filtered_error).into();
+        self.advance(direction)
+    }
+}
+
+impl<T: Real> Adaptive<T> {
+    /// φ̂ ← φ̂ + Γ T_s · `direction`, projected onto the box if any; refused, with φ̂ unchanged,
+    /// if the result is not finite. Returns whether the projection acted.
+    #[inline(always)]
+    fn advance(&mut self, direction: [T; PARAMETER_COUNT]) -> Result<bool, StepError> {
         // One pass over plain arrays (nalgebra's strided iterators are not reliably unrolled),
         // with the Σ x·0 finiteness check of `all_finite` riding along.
-        let direction: [T; PARAMETER_COUNT] = regressor.transpose_times(filtered_error).into();
         let mut next: [T; PARAMETER_COUNT] = self.estimate.into();
         let gamma_dt: [T; PARAMETER_COUNT] = self.gamma_dt.into();
         let mut finite = T::zero();
@@ -271,6 +309,185 @@ impl<T: Real> ParameterLaw<T> for Adaptive<T> {
             }
         }
         self.estimate = ParameterVector::from(next);
+        Ok(limited)
+    }
+}
+
+/// Composite adaptation's own settings (Slotine & Li 1989): the filter W(s) = λ/(s+λ) of the
+/// prediction error and its weight against the tracking error.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct CompositeConfig<T> {
+    /// λ, rad/s. Keep it small (a few rad/s): Y_f = λY_p + Z passes the measured θ̇ straight
+    /// through, so velocity noise σ enters the regressor as λσ (a bias on the inertial lumps
+    /// that grows with λ²), and a servo loop cannot smooth θ̇ without looking ahead.
+    pub filter_bandwidth: T,
+    /// κ ≥ 0, rad/(N·m·s): how much the prediction error counts against the tracking error.
+    pub prediction_weight: T,
+}
+
+impl<T: Real> CompositeConfig<T> {
+    /// λ finite and > 0, κ finite and ≥ 0.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let lam = self.filter_bandwidth;
+        if !(lam.finite() && lam > T::zero()) {
+            return Err(ConfigError::NotPositive("model.composite.filter_bandwidth"));
+        }
+        let k = self.prediction_weight;
+        if !(k.finite() && k >= T::zero()) {
+            return Err(ConfigError::Negative("model.composite.prediction_weight"));
+        }
+        Ok(())
+    }
+
+    /// 7/λ, s: after this the filter's start-up mismatch is down to e⁻⁷ and the prediction
+    /// term is switched on (the sampled law counts ticks; a continuous-time simulation uses
+    /// this time).
+    pub fn settle_time(&self) -> T {
+        T::lit(7.0) / self.filter_bandwidth
+    }
+}
+
+/// Composite adaptation: the update (35) driven by the prediction error of the filtered
+/// model as well as by the tracking error,
+///
+/// φ̂̇ = Γ(Yᵀr − κ Y_fᵀ(Y_f φ̂ − W[τ])),
+///
+/// with Y_f, W[τ] the filtered regressor and torque of [`crate::identification`]. It keeps the
+/// paper's Lyapunov argument: with V₂ = V₁ + ½φ̃ᵀΓ⁻¹φ̃ and the filter identity W[τ] = Y_f φ,
+/// V̇₂ = −eᵀαe − rᵀK_r r − k_s y_s² − κ‖Y_f φ̃‖² ≤ 0 (the steps:
+/// [`crate::identification::composite`]). Unlike the plain law it drives φ̃ → 0 whenever Y_f
+/// is exciting, whether or not the tracking error carries the information.
+///
+/// Per tick it filters the measured θ, θ̇ and the clipped τ it returned the tick before (so it
+/// assumes that τ is what the drive held over the period: no computational delay); the
+/// prediction term is switched on once the filter has settled (7/λ after the first tick).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Composite<T: Real> {
+    adaptive: Adaptive<T>,
+    composite: CompositeConfig<T>,
+    /// The controller's geometry (set by `prepare`), for the continuous-time rate.
+    geometry: ArmGeometry<T>,
+    filter: CompactFilter<T>,
+    /// −κ.
+    weight: T,
+}
+
+impl<T: Real> Composite<T> {
+    /// The composite law, starting at φ̂(0) with the filter at rest.
+    pub fn new(adaptation: AdaptationConfig<T>, composite: CompositeConfig<T>) -> Self {
+        Self {
+            adaptive: Adaptive::new(adaptation),
+            composite,
+            geometry: ArmGeometry::paper(),
+            filter: CompactFilter::unprepared(),
+            weight: -composite.prediction_weight,
+        }
+    }
+
+    /// Γ, φ̂(0), anti-windup and bounds.
+    pub fn config(&self) -> &AdaptationConfig<T> {
+        self.adaptive.config()
+    }
+
+    /// λ and κ.
+    pub fn composite(&self) -> &CompositeConfig<T> {
+        &self.composite
+    }
+
+    /// The filter (its tick count, whether it has settled).
+    pub fn filter(&self) -> &CompactFilter<T> {
+        &self.filter
+    }
+
+    /// The prediction part of φ̂̇, −Γκ Y_fᵀ(Y_f φ̂ − W[τ]), at the continuous-time filter state
+    /// (for a simulation that integrates the filter with the plant; add it to
+    /// [`ParameterLaw::rate`]).
+    pub fn prediction_rate(
+        &self,
+        state: &FilterState<T>,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        estimate: &ParameterVector<T>,
+    ) -> ParameterVector<T> {
+        let term = state.composite_term(
+            &self.geometry,
+            self.composite.filter_bandwidth,
+            theta,
+            theta_dot,
+            estimate,
+            self.composite.prediction_weight,
+        );
+        self.adaptive.config.gamma.component_mul(&term)
+    }
+}
+
+impl<T: Real> ParameterLaw<T> for Composite<T> {
+    const ADAPTIVE: bool = true;
+
+    fn validate(&self) -> Result<(), ConfigError> {
+        self.adaptive.validate()?;
+        self.composite.validate()
+    }
+
+    fn prepare(&mut self, config: &ControllerConfig<T>) -> Result<(), ConfigError> {
+        let filter = CompactFilter::new(
+            config.geometry.gravity,
+            self.composite.filter_bandwidth,
+            config.sample_period,
+        )
+        .map_err(|_| ConfigError::Inconsistent("model.composite.filter_bandwidth"))?;
+        self.adaptive.prepare(config)?;
+        self.geometry = config.geometry;
+        self.filter = filter;
+        self.weight = -self.composite.prediction_weight;
+        Ok(())
+    }
+
+    #[inline(always)]
+    fn parameters(&self) -> &ParameterVector<T> {
+        self.adaptive.parameters()
+    }
+
+    fn set_parameters(&mut self, phi: ParameterVector<T>) -> Result<(), ConfigError> {
+        self.adaptive.set_parameters(phi)
+    }
+
+    /// The tracking part Γ Yᵀr; the prediction part is [`Composite::prediction_rate`].
+    fn rate(&self, regressor: &Regressor<T>, filtered_error: &Vector3<T>) -> ParameterVector<T> {
+        self.adaptive.rate(regressor, filtered_error)
+    }
+
+    /// φ̂ₖ₊₁ = φ̂ₖ + T_s Γ(Yₖᵀrₖ − κY_fₖᵀ(Y_fₖφ̂ₖ − W[τ]ₖ)) (forward Euler as for the plain
+    /// law, then the same projection), and the filter advanced by this tick's θ, θ̇ and τ. With
+    /// anti-windup on and τ clipped φ̂ is held, but the filter still runs (its identity is
+    /// about the clipped torque the arm received).
+    #[inline(always)]
+    fn update(
+        &mut self,
+        regressor: &Regressor<T>,
+        filtered_error: &Vector3<T>,
+        signals: &StepSignals<'_, T>,
+        saturated: bool,
+    ) -> Result<bool, StepError> {
+        let term = self.filter.prediction_term(
+            signals.trig,
+            signals.theta_dot,
+            signals.torque,
+            &self.adaptive.estimate,
+            self.weight,
+        );
+        if saturated && self.adaptive.config.freeze_when_saturated {
+            self.filter.commit();
+            return Ok(true);
+        }
+        let mut direction: [T; PARAMETER_COUNT] = regressor.transpose_times(filtered_error).into();
+        for (d, t) in direction.iter_mut().zip(<[T; PARAMETER_COUNT]>::from(term)) {
+            *d += t;
+        }
+        let limited = self.adaptive.advance(direction)?;
+        self.filter.commit();
         Ok(limited)
     }
 }

@@ -1,12 +1,13 @@
 //! The one place where the structural choices are values: a controller described at run time
 //! (a scenario file, a user's command line) and built into the matching typed controller.
 
-use super::adaptation::{AdaptationConfig, Adaptive, ExactModel};
+use super::adaptation::{AdaptationConfig, Adaptive, Composite, CompositeConfig, ExactModel};
 use super::config::ControllerConfig;
 use super::controller::{Controller, StepDiagnostics, StepOutput};
 use super::law::Evaluation;
 use super::null_space::{Asymptotic, NoSubTask, Remark4};
 use crate::error::{ConfigError, StepError};
+use crate::identification::filtered_regressor::FilterState;
 use crate::joint::{self, Joint};
 use crate::model::params::{DynamicParameters, ParameterVector};
 use crate::model::trig::JointTrig;
@@ -24,6 +25,31 @@ pub enum ModelKnowledge<T: Real> {
     Exact(DynamicParameters<T>),
     /// Adaptive controller (34) with update (35).
     Adaptive(AdaptationConfig<T>),
+    /// Adaptive controller (34) with composite adaptation ([`Composite`]).
+    Composite {
+        /// Γ, φ̂(0), anti-windup, bounds: as for the plain law.
+        adaptation: AdaptationConfig<T>,
+        /// λ and κ of the prediction error.
+        composite: CompositeConfig<T>,
+    },
+}
+
+impl<T: Real> ModelKnowledge<T> {
+    /// The adaptation settings of the plain or composite law (`None` for the exact model).
+    pub fn adaptation(&self) -> Option<&AdaptationConfig<T>> {
+        match self {
+            ModelKnowledge::Exact(_) => None,
+            ModelKnowledge::Adaptive(a) | ModelKnowledge::Composite { adaptation: a, .. } => Some(a),
+        }
+    }
+
+    /// λ and κ of composite adaptation (`None` otherwise).
+    pub fn composite(&self) -> Option<&CompositeConfig<T>> {
+        match self {
+            ModelKnowledge::Composite { composite, .. } => Some(composite),
+            _ => None,
+        }
+    }
 }
 
 /// Which null-space law, with its sub-task, as a value.
@@ -102,6 +128,12 @@ pub enum AnyController<T: Real> {
     AdaptiveThird(Controller<T, Adaptive<T>, Asymptotic<JointTarget<T, joint::Third>>>),
     AdaptiveAsymptotic(Controller<T, Adaptive<T>, Asymptotic<AnySubTask<T>>>),
     AdaptiveRemark4(Controller<T, Adaptive<T>, Remark4<AnySubTask<T>>>),
+    CompositeNone(Controller<T, Composite<T>, NoSubTask>),
+    CompositeFirst(Controller<T, Composite<T>, Asymptotic<JointTarget<T, joint::First>>>),
+    CompositeSecond(Controller<T, Composite<T>, Asymptotic<JointTarget<T, joint::Second>>>),
+    CompositeThird(Controller<T, Composite<T>, Asymptotic<JointTarget<T, joint::Third>>>),
+    CompositeAsymptotic(Controller<T, Composite<T>, Asymptotic<AnySubTask<T>>>),
+    CompositeRemark4(Controller<T, Composite<T>, Remark4<AnySubTask<T>>>),
 }
 
 /// Calls the same method on whichever typed controller is inside.
@@ -120,6 +152,12 @@ macro_rules! each {
             AnyController::AdaptiveThird($c) => $body,
             AnyController::AdaptiveAsymptotic($c) => $body,
             AnyController::AdaptiveRemark4($c) => $body,
+            AnyController::CompositeNone($c) => $body,
+            AnyController::CompositeFirst($c) => $body,
+            AnyController::CompositeSecond($c) => $body,
+            AnyController::CompositeThird($c) => $body,
+            AnyController::CompositeAsymptotic($c) => $body,
+            AnyController::CompositeRemark4($c) => $body,
         }
     };
 }
@@ -195,20 +233,61 @@ impl<T: Real> AnyController<T> {
                 AdaptiveAsymptotic,
                 AdaptiveRemark4
             ),
+            ModelKnowledge::Composite {
+                adaptation,
+                composite,
+            } => build!(
+                spec.config,
+                Composite::new(adaptation, composite),
+                spec.null_space,
+                CompositeNone,
+                CompositeFirst,
+                CompositeSecond,
+                CompositeThird,
+                CompositeAsymptotic,
+                CompositeRemark4
+            ),
         }
     }
 
-    /// `true` for the adaptive law.
+    /// `true` for the adaptive law, plain or composite.
     pub fn is_adaptive(&self) -> bool {
-        matches!(
+        !matches!(
             self,
-            AnyController::AdaptiveNone(_)
-                | AnyController::AdaptiveFirst(_)
-                | AnyController::AdaptiveSecond(_)
-                | AnyController::AdaptiveThird(_)
-                | AnyController::AdaptiveAsymptotic(_)
-                | AnyController::AdaptiveRemark4(_)
+            AnyController::ExactNone(_)
+                | AnyController::ExactFirst(_)
+                | AnyController::ExactSecond(_)
+                | AnyController::ExactThird(_)
+                | AnyController::ExactAsymptotic(_)
+                | AnyController::ExactRemark4(_)
         )
+    }
+
+    /// The composite law inside, if it is one.
+    pub fn composite(&self) -> Option<&Composite<T>> {
+        match self {
+            AnyController::CompositeNone(c) => Some(c.parameter_law()),
+            AnyController::CompositeFirst(c) => Some(c.parameter_law()),
+            AnyController::CompositeSecond(c) => Some(c.parameter_law()),
+            AnyController::CompositeThird(c) => Some(c.parameter_law()),
+            AnyController::CompositeAsymptotic(c) => Some(c.parameter_law()),
+            AnyController::CompositeRemark4(c) => Some(c.parameter_law()),
+            _ => None,
+        }
+    }
+
+    /// The prediction part of φ̂̇ at a continuous-time filter state
+    /// ([`Composite::prediction_rate`]); zero unless the law is composite.
+    pub fn prediction_rate(
+        &self,
+        state: &FilterState<T>,
+        theta: &Vector3<T>,
+        theta_dot: &Vector3<T>,
+        estimate: &ParameterVector<T>,
+    ) -> ParameterVector<T> {
+        self.composite().map_or(ParameterVector::zeros(), |c| {
+            c.prediction_rate(state, theta, theta_dot, estimate)
+        })
     }
 
     /// See [`Controller::config`].
@@ -252,7 +331,8 @@ impl<T: Real> AnyController<T> {
         each!(self, c => c.evaluate_with(phi, theta, theta_dot, desired))
     }
 
-    /// See [`Controller::parameter_rate`].
+    /// See [`Controller::parameter_rate`] (for the composite law, the tracking part only; add
+    /// [`Self::prediction_rate`]).
     pub fn parameter_rate(&self, ev: &Evaluation<T>) -> ParameterVector<T> {
         each!(self, c => c.parameter_rate(ev))
     }

@@ -7,7 +7,7 @@
 //! or [`Remark4`](super::null_space::Remark4)) with its sub-task. Every combination compiles to
 //! its own step in which those choices are constants.
 
-use super::adaptation::ParameterLaw;
+use super::adaptation::{ParameterLaw, StepSignals};
 use super::config::ControllerConfig;
 use super::law::{evaluate, Evaluation, Flags, LawParameters};
 use super::null_space::NullSpace;
@@ -73,7 +73,7 @@ impl<T: Real, L: ParameterLaw<T>, N: NullSpace<T>> Controller<T, L, N> {
         config.validate()?;
         parameters.validate()?;
         null_space.validate()?;
-        parameters.prepare(config.sample_period);
+        parameters.prepare(&config)?;
         let l = &config.limits;
         let range_weights = [
             l.joint_angle,
@@ -307,9 +307,14 @@ impl<T: Real, L: ParameterLaw<T>, N: NullSpace<T>> Controller<T, L, N> {
         let mut flags = ev.flags();
         flags.saturated = saturated;
         if L::ADAPTIVE {
+            let signals = StepSignals {
+                trig,
+                theta_dot,
+                torque: &torque,
+            };
             flags.adaptation_limited =
                 self.parameters
-                    .update(&ev.regressor, &ev.filtered_error, saturated)?;
+                    .update(&ev.regressor, &ev.filtered_error, &signals, saturated)?;
         }
         let reference = &ev.reference;
         if let Some(d) = diagnostics {

@@ -77,6 +77,16 @@ impl<T: Real> LowPass<T> {
         self.decay
     }
 
+    /// 1 − a, the weight of a held input.
+    pub fn held_weight(&self) -> T {
+        self.held
+    }
+
+    /// c = 1 − (1 − a)/(λT), the weight of the newer sample of a linearly interpolated input.
+    pub fn current_weight(&self) -> T {
+        self.current
+    }
+
     /// One period with the input held at `input` (zero-order hold): a z + (1 − a) u.
     #[inline(always)]
     pub fn held<V>(&self, state: V, input: V) -> V

@@ -7,6 +7,7 @@
 //! | p = M(θ)θ̇ = Y_p φ and τ − ṗ = Y_q φ (the momentum form of eq. 1) | [`momentum_regressor`] |
 //! | W(s) = λ/(s+λ), discretised for held and for sampled inputs | [`low_pass`] |
 //! | W[τ] = Y_f φ, updated once per tick (Slotine & Li's filtered regressor) | [`filtered_regressor`] |
+//! | the same in the fifteen scalars it is made of, what composite adaptation runs per tick | [`compact_filter`] |
 //! | recursive least squares with bounded-gain forgetting, 12×12 | [`recursive_least_squares`] |
 //! | numerical rank and condition number of the stacked regressor | [`conditioning`] |
 //! | the prediction-error term of composite adaptation, and its Lyapunov argument | [`composite`] |
@@ -28,6 +29,7 @@
 //! with Y_q φ = −Cᵀθ̇ + G + F_dθ̇. Both Y_p and Y_q are linear in φ and need only θ and θ̇.
 //! −Cᵀθ̇ = −½∂(θ̇ᵀMθ̇)/∂θ does not depend on which factorisation C is used (any two differ
 //! by a skew matrix that annihilates θ̇).
+pub mod compact_filter;
 pub mod composite;
 pub mod conditioning;
 pub mod error;

@@ -60,7 +60,7 @@ pub fn adaptive_with(edit: impl FnOnce(&mut ControllerSpec<f64>)) -> AnyControll
 /// The adaptation settings of a spec (panics for an exact-model spec: tests only).
 pub fn adaptation(spec: &mut ControllerSpec<f64>) -> &mut AdaptationConfig<f64> {
     match &mut spec.model {
-        ModelKnowledge::Adaptive(a) => a,
+        ModelKnowledge::Adaptive(a) | ModelKnowledge::Composite { adaptation: a, .. } => a,
         ModelKnowledge::Exact(_) => panic!("not adaptive"),
     }
 }
