@@ -8,9 +8,7 @@ use controller_core::model::dynamics;
 use controller_core::model::trig::JointTrig;
 use controller_core::plant::{Plant, PlantError};
 use controller_core::subtask::SubTask;
-use controller_core::{
-    AnyController, ModelKnowledge, NullSpaceChoice, ParameterVector, StepError, Trajectory,
-};
+use controller_core::{AnyController, NullSpaceChoice, ParameterVector, StepError, Trajectory};
 use nalgebra::{SVector, Vector3};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -219,10 +217,7 @@ pub fn run(scenario: &Scenario, options: RunOptions) -> Result<RunResult, String
 pub fn run_built(scenario: &Scenario, built: &Built, options: RunOptions) -> Result<RunResult, String> {
     crate::identification::refuse_unwired(scenario)?;
     let controller = AnyController::new(built.spec).map_err(|e| format!("controller configuration: {e}"))?;
-    let gamma = match &built.spec.model {
-        ModelKnowledge::Adaptive(a) => Some(a.gamma),
-        ModelKnowledge::Exact(_) => None,
-    };
+    let gamma = built.spec.model.adaptation().map(|a| a.gamma);
     let n_out = (scenario.duration / scenario.output_period).round() as usize;
     let recorder = Recorder {
         built,
@@ -281,10 +276,11 @@ fn run_continuous(
 ) -> RunResult {
     let plant = built.plant;
     let mut evaluations = 0u64;
-    let (freeze, bounds) = match &built.spec.model {
-        ModelKnowledge::Adaptive(a) => (a.freeze_when_saturated, a.bounds.as_ref()),
-        ModelKnowledge::Exact(_) => (false, None),
-    };
+    let (freeze, bounds) = built
+        .spec
+        .model
+        .adaptation()
+        .map_or((false, None), |a| (a.freeze_when_saturated, a.bounds.as_ref()));
     // State y = [θ, θ̇, φ̂]; the law is evaluated inside the RHS.
     let split = |y: &SVector<f64, 18>| {
         (
