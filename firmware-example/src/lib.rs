@@ -15,6 +15,7 @@
 //! | `runtime` | (MCU builds) the shared panic → HardFault path of the board binaries |
 //! | `sim` | test doubles (feature `sim`): the simulated rig and fake encoder/PWM/pins for HIL on the host and on QEMU |
 //! | [`protocol`] | commands and telemetry over a UART: messages, frames, handler, plans (PROTOCOL.md) |
+//! | [`link`] | the board's end of the host link: byte and sample queues, the command task's work |
 //! | [`storage`] | settings and φ̂ in NOR flash (sequential-storage), versioned and checksummed |
 //!
 //! See `PORTING.md` for putting it on a board.
@@ -36,6 +37,7 @@ pub mod as5047;
 pub mod board;
 pub mod encoders;
 pub mod fault;
+pub mod link;
 pub mod motor;
 pub mod motors;
 pub mod pose;

@@ -10,15 +10,29 @@
 //! HSI clock is kept and no clock is configured) and it has no TIM1 (the tick comes from
 //! TIM2; TIM5 is the free-running step counter). Both timers count at 1 GHz of virtual time.
 //!
+//! The host link (issue 13) is the board's: USART1, the USART QEMU connects to its first
+//! `-serial` (a TCP socket on 127.0.0.1 in `cargo xtask qemu`), bytes moved by its interrupt
+//! at priority 2, frames handled by the command task at priority 1 (`firmware_example::link`:
+//! commands, telemetry frames, flash), the servo loop a shared resource whose lock ceiling is
+//! the tick's priority. The flash is a RAM flash in a `.uninit` section, which neither the
+//! start-up code nor a QEMU `system_reset` clears: φ̂ saved before a reset loads after it.
+//!
 //! Run with `cargo xtask qemu [--start-time S]` (QEMU with `-icount`, so simulated time is
 //! instruction time and the run is deterministic). `--start-time S` reaches the firmware as
 //! the semihosting command line `start-time=S`: the trajectory clock starts at S seconds and
 //! the arm at rest on the path there. Output: defmt over semihosting; the last line
-//! `RESULT …` is what xtask reads.
+//! `RESULT …` is what xtask reads. With `session` on the command line the app instead boots
+//! disarmed, as a board does, runs until QEMU is stopped and is driven over the UART (the
+//! session of `cargo xtask qemu`); every 2500 ticks it logs a `WINDOW` line with the longest
+//! step, tick and tick latency of those ticks and how many telemetry samples they took.
 #![no_std]
 #![no_main]
 
-use controller_core::Circle;
+use core::cell::UnsafeCell;
+use core::mem::MaybeUninit;
+use core::sync::atomic::{AtomicBool, AtomicU32, Ordering};
+use firmware_example::link::Wake;
+use firmware_example::protocol::{Plan, TelemetryControl};
 use firmware_example::sim::{SimEncoders, SimMotors};
 use firmware_example::ServoLoop;
 
@@ -40,7 +54,79 @@ const DEADLINE_COUNTS: u32 = DEADLINE_INSTRUCTIONS * COUNTS_PER_INSTRUCTION;
 /// A bad encoder frame is injected every this many ticks.
 const INJECT_EVERY: u32 = 1000;
 
-type Servo = firmware_example::board::Servo<SimEncoders, SimMotors, Circle<f32>>;
+/// Ticks per `WINDOW` line of a session.
+const WINDOW_TICKS: u32 = 2500;
+
+type Servo = firmware_example::board::Servo<SimEncoders, SimMotors, Plan>;
+
+/// The telemetry switches, shared by the tick (sampling) and the command task (decimation).
+static TELEMETRY: TelemetryControl = TelemetryControl::new();
+/// Work queued for the command task.
+static WAKE: Wake = Wake::new();
+/// Received bytes dropped because the command task fell behind by a whole receive queue.
+static RX_DROPPED: AtomicU32 = AtomicU32::new(0);
+
+/// The emulated flash: two 2 KB pages (sequential-storage needs two; a saved image takes
+/// ≈ 146 bytes).
+const FLASH_PAGE: usize = 2048;
+const FLASH_BYTES: usize = 2 * FLASH_PAGE;
+type Flash = firmware_example::storage::ram::RamFlash<&'static mut [u8; FLASH_BYTES], FLASH_PAGE>;
+type Store = firmware_example::storage::FlashStore<Flash>;
+/// Marks a retained region that holds flash contents ("FLSH").
+const RETAINED_MAGIC: u32 = 0x4853_4C46;
+
+/// RAM that the start-up code leaves alone (`.uninit`, not zeroed, not loaded) and that a
+/// QEMU `system_reset` keeps, as flash keeps its contents across a reset.
+#[repr(C)]
+struct Retained {
+    magic: MaybeUninit<u32>,
+    bytes: MaybeUninit<[u8; FLASH_BYTES]>,
+}
+
+struct RetainedCell(UnsafeCell<Retained>);
+
+// SAFETY: the contents are handed out once (`retained_flash`), during init.
+unsafe impl Sync for RetainedCell {}
+
+#[link_section = ".uninit.retained_flash"]
+static RETAINED: RetainedCell = RetainedCell(UnsafeCell::new(Retained {
+    magic: MaybeUninit::uninit(),
+    bytes: MaybeUninit::uninit(),
+}));
+
+/// The retained flash bytes, once: erased (0xFF) at power-on (QEMU starts with zeroed RAM,
+/// so no magic), as the previous run left them after a reset.
+fn retained_flash() -> Option<&'static mut [u8; FLASH_BYTES]> {
+    static TAKEN: AtomicBool = AtomicBool::new(false);
+    if TAKEN.swap(true, Ordering::AcqRel) {
+        return None;
+    }
+    let cell = RETAINED.0.get();
+    // SAFETY: taken once (the flag above), so this is the only reference; every bit pattern
+    // is a valid u32 and u8, and the bytes are written in full before use when the magic is
+    // missing; volatile accesses because their values come from before this run.
+    unsafe {
+        let magic = core::ptr::addr_of_mut!((*cell).magic).cast::<u32>();
+        let bytes = core::ptr::addr_of_mut!((*cell).bytes).cast::<u8>();
+        if magic.read_volatile() != RETAINED_MAGIC {
+            for i in 0..FLASH_BYTES {
+                bytes.add(i).write_volatile(0xFF);
+            }
+            magic.write_volatile(RETAINED_MAGIC);
+        }
+        Some(&mut *bytes.cast::<[u8; FLASH_BYTES]>())
+    }
+}
+
+/// One `WINDOW` of a session: the longest step, tick and tick latency, in counts.
+#[derive(Clone, Copy, Default)]
+pub struct Window {
+    ticks: u32,
+    samples: u32,
+    step_max: u32,
+    isr_max: u32,
+    latency_max: u32,
+}
 
 /// What the servo tick measures of the true (simulated) arm.
 #[derive(Clone, Copy, Default)]
@@ -58,9 +144,9 @@ fn to_instructions(counts: u32) -> u32 {
     counts / COUNTS_PER_INSTRUCTION
 }
 
-/// The semihosting command line's `start-time=S` (seconds, decimals allowed) in ticks: 0
-/// without one, `None` if it is not a number.
-fn start_ticks() -> Option<u64> {
+/// The semihosting command line: `start-time=S` (seconds, decimals allowed) in ticks, 0
+/// without one, `None` if it is not a number; and whether it says `session`.
+fn command_line() -> (Option<u64>, bool) {
     let mut buf = [0u8; 96];
     let mut block = [buf.as_mut_ptr() as usize, buf.len()];
     // SAFETY: SYS_GET_CMDLINE writes at most `block[1]` bytes into `buf` and the length back
@@ -70,8 +156,11 @@ fn start_ticks() -> Option<u64> {
     };
     let len = block[1].min(buf.len());
     match (status, buf.get(..len)) {
-        (0, Some(line)) => parse_start_ticks(line),
-        _ => Some(0),
+        (0, Some(line)) => (
+            parse_start_ticks(line),
+            line.split(|c| c.is_ascii_whitespace()).any(|w| w == b"session"),
+        ),
+        _ => (Some(0), false),
     }
 }
 
@@ -120,44 +209,66 @@ mod app {
     use controller_core::model::trig::JointTrig;
     use controller_core::plant::Plant;
     use controller_core::stability::ActuationDelay;
-    use controller_core::{ArmGeometry, Joint, Trajectory};
+    use controller_core::{ArmGeometry, Circle, Joint, Trajectory};
     use defmt_semihosting as _;
     use firmware_example::board;
+    use firmware_example::link::{self, CommandTask, Locked, RxQueue, TelemetryQueue, TxQueue};
     use firmware_example::pose::pose_with_theta2;
+    use firmware_example::protocol::messages::{StorageFailure, SubTaskSpec, TrajectorySpec};
+    use firmware_example::protocol::plan::Path;
+    use firmware_example::protocol::{CommandHandler, Direct, HandlerConfig, Link, TelemetryTap};
     use firmware_example::sim::{sim_encoders, sim_motors, Rig};
+    use firmware_example::storage::ram::RamFlash;
+    use firmware_example::storage::{fingerprint, FlashStore, ParameterStore};
     use firmware_example::{Inactive, Status, TickReport};
+    use heapless::spsc::{Consumer, Producer, Queue};
     use nalgebra::{Vector2, Vector3};
-    use stm32f4xx_hal::pac::{TIM2, TIM5};
+    use stm32f4xx_hal::pac::{Interrupt, TIM2, TIM5, USART1};
 
     #[shared]
     struct Shared {
+        /// The servo loop: run by the tick, reached by the command handler between ticks.
+        servo: Servo,
         /// The servo tick's last snapshot, for the status task.
         status: Status,
         /// What the tick measured of the true arm.
         judged: Judged,
+        /// The session's timing window.
+        window: Window,
     }
 
     #[local]
     struct Local {
-        servo: Servo,
         rig: Rig<f32>,
         tick_timer: TIM2,
         step_counter: TIM5,
         /// The trajectory clock's start, ticks.
         start: u64,
+        /// Driven over the UART, no end (see the module documentation).
+        session: bool,
         /// The controlled geometry and trajectory in f64, to judge the true arm exactly.
         geometry: ArmGeometry<f64>,
         reference: Circle<f64>,
+        samples_in: Producer<'static, firmware_example::protocol::Telemetry, { link::TELEMETRY_CAPACITY }>,
+        usart: USART1,
+        rx_in: Producer<'static, u8, { link::RX_CAPACITY }>,
+        tx_out: Consumer<'static, u8, { link::TX_CAPACITY }>,
+        task: CommandTask<'static, Store>,
     }
 
-    #[init]
+    #[init(local = [
+        rx_queue: RxQueue = Queue::new(),
+        tx_queue: TxQueue = Queue::new(),
+        sample_queue: TelemetryQueue = Queue::new(),
+    ])]
     fn init(cx: init::Context) -> (Shared, Local) {
         let dp = cx.device;
         // TIM5: free-running 32-bit step counter (PSC 0, full-range ARR).
         let step_counter = dp.TIM5;
         step_counter.arr().write(|w| unsafe { w.bits(u32::MAX) });
         step_counter.cr1().write(|w| w.cen().set_bit());
-        let Some(start) = start_ticks() else {
+        let (start, session) = command_line();
+        let Some(start) = start else {
             defmt::error!("start-time on the semihosting command line is not a number of seconds");
             exit(false)
         };
@@ -205,7 +316,7 @@ mod app {
             config,
             board::adaptation(),
             board::null_space(),
-            trajectory,
+            Plan::path(Path::Circle(trajectory)),
             sim_encoders(board::encoder()),
             sim_motors(board::motor(), board::PWM_MAX),
         ) {
@@ -216,24 +327,87 @@ mod app {
             }
         };
         rig.sense(servo.encoders_mut());
-        match servo.arm(Some(home)) {
-            Ok(r) => defmt::info!(
-                "armed: {=u32} Hz, sampled-data loop gain {=f32} < {=f32} (λ_min(M) = {=f32} kg·m², \
-                 T_s max {=f32} s); deadline {=u32} instructions; clock starts at {=u64} ticks",
-                RATE_HZ,
-                r.loop_gain,
-                r.limit,
-                r.min_inertia_eigenvalue,
-                r.max_stable_period,
-                DEADLINE_INSTRUCTIONS,
-                start
-            ),
-            Err(e) => {
-                defmt::error!("refused to arm: {}", e);
-                exit(false)
+
+        // The command handler and the flash; at boot the saved settings and φ̂, if any.
+        let Some(bytes) = retained_flash() else {
+            exit(false)
+        };
+        let mut store =
+            match FlashStore::new(RamFlash::new(bytes), 0..FLASH_BYTES as u32, fingerprint(&config)) {
+                Ok(s) => s,
+                Err(_) => {
+                    defmt::error!("the emulated flash cannot hold the store");
+                    exit(false)
+                }
+            };
+        let mut handler = CommandHandler::new(
+            HandlerConfig::example(TIMER_HZ, config.controller.torque_limit),
+            SubTaskSpec::JointTarget {
+                joint: arm.subtask.joint.number(),
+                target: arm.subtask.target,
+            },
+            TrajectorySpec::Circle {
+                center: trajectory.center,
+                radius: trajectory.radius,
+                angular_rate: trajectory.angular_rate,
+                ramp_rate: trajectory.ramp_rate,
+                lead_in: 0.0,
+            },
+        );
+        match store.load() {
+            Ok(image) => {
+                let mut direct = Direct(&mut servo);
+                let mut link = Link {
+                    servo: &mut direct,
+                    store: &mut store,
+                    telemetry: &TELEMETRY,
+                };
+                match handler.restore(&image, &mut link) {
+                    Ok(()) => defmt::info!("settings and φ̂ loaded from flash"),
+                    Err(r) => defmt::warn!(
+                        "the image in flash was refused, defaults kept: {}",
+                        defmt::Display2Format(&r)
+                    ),
+                }
             }
+            Err(StorageFailure::Empty) => defmt::info!("flash empty: the build's settings"),
+            Err(f) => defmt::warn!("flash not loaded, defaults kept: {}", defmt::Display2Format(&f)),
         }
-        servo.set_clock(start);
+
+        if !session {
+            match servo.arm(Some(home)) {
+                Ok(r) => defmt::info!(
+                    "armed: {=u32} Hz, sampled-data loop gain {=f32} < {=f32} (λ_min(M) = {=f32} kg·m², \
+                     T_s max {=f32} s); deadline {=u32} instructions; clock starts at {=u64} ticks",
+                    RATE_HZ,
+                    r.loop_gain,
+                    r.limit,
+                    r.min_inertia_eigenvalue,
+                    r.max_stable_period,
+                    DEADLINE_INSTRUCTIONS,
+                    start
+                ),
+                Err(e) => {
+                    defmt::error!("refused to arm: {}", e);
+                    exit(false)
+                }
+            }
+            servo.set_clock(start);
+        } else {
+            defmt::info!("session: disarmed, commands on USART1");
+        }
+
+        // USART1 (QEMU's first -serial): RX interrupt on; TX interrupt while bytes wait. QEMU
+        // leaves RCC and GPIO unmodelled and sends at once, so no clock, pins or baud rate.
+        let usart = dp.USART1;
+        usart
+            .cr1()
+            .write(|w| w.ue().set_bit().te().set_bit().re().set_bit().rxneie().set_bit());
+        let (rx_in, rx_out) = cx.local.rx_queue.split();
+        let (tx_in, tx_out) = cx.local.tx_queue.split();
+        let (samples_in, samples_out) = cx.local.sample_queue.split();
+        let task = CommandTask::new(handler, store, rx_out, tx_in, samples_out);
+
         // TIM2: the servo tick, an update interrupt every 1/RATE_HZ s.
         let tick_timer = dp.TIM2;
         tick_timer
@@ -244,57 +418,84 @@ mod app {
         let status = servo.status(Err(Inactive::Disarmed));
         (
             Shared {
+                servo,
                 status,
                 judged: Judged::default(),
+                window: Window::default(),
             },
             Local {
-                servo,
                 rig,
                 tick_timer,
                 step_counter,
                 start,
+                session,
                 geometry,
                 reference,
+                samples_in,
+                usart,
+                rx_in,
+                tx_out,
+                task,
             },
         )
     }
 
-    /// The servo tick: highest priority, owns the loop and the simulated world.
-    #[task(binds = TIM2, priority = 3, local = [servo, rig, tick_timer, step_counter, start, geometry, reference, started: bool = false], shared = [status, judged])]
+    /// The servo tick: highest priority, runs the loop and the simulated world; a telemetry
+    /// sample into the queue when one is due.
+    #[task(binds = TIM2, priority = 3, local = [rig, tick_timer, step_counter, start, session, geometry, reference, samples_in, tap: TelemetryTap = TelemetryTap::new(), started: bool = false], shared = [servo, status, judged, window])]
     fn servo_tick(mut cx: servo_tick::Context) {
         let l = cx.local;
         let now = || l.step_counter.cnt().read().bits();
         let start = now();
+        // Counts since the update event: how late the tick started (QEMU's TIM2 keeps
+        // counting past ARR, its updates every ARR + 1 counts from the start).
+        let latency = l.tick_timer.cnt().read().bits() % (TIMER_HZ / RATE_HZ);
         l.tick_timer.sr().write(|w| unsafe { w.bits(0) });
         let mut p = cx.shared.judged.lock(|j| *j);
         let dt = 1.0 / RATE_HZ as f32;
-        // The world during the period that just ended, under the duty written last tick.
-        if *l.started {
-            if !l.rig.actuate(l.servo.motors_mut(), dt) {
-                p.plant_failures += 1;
+        let (step, sampled) = cx.shared.servo.lock(|servo| {
+            // The world during the period that just ended, under the duty written last tick.
+            if *l.started {
+                if !l.rig.actuate(servo.motors_mut(), dt) {
+                    p.plant_failures += 1;
+                }
+                l.rig.sense(servo.encoders_mut());
             }
-            l.rig.sense(l.servo.encoders_mut());
-        }
-        *l.started = true;
-        // Every 1000th tick one encoder's next frame goes bad (bad parity, error flag or an
-        // SPI error in turn): the loop must drop it, hold the last angle and keep going.
-        if p.ticks % INJECT_EVERY == INJECT_EVERY / 2 {
-            let n = p.ticks / INJECT_EVERY;
-            let e = l.servo.encoders_mut();
-            let enc = match n % 3 {
-                0 => &mut e.0,
-                1 => &mut e.1,
-                _ => &mut e.2,
+            *l.started = true;
+            // Every 1000th tick one encoder's next frame goes bad (bad parity, error flag or an
+            // SPI error in turn): the loop must drop it, hold the last angle and keep going.
+            if p.ticks % INJECT_EVERY == INJECT_EVERY / 2 {
+                let n = p.ticks / INJECT_EVERY;
+                let e = servo.encoders_mut();
+                let enc = match n % 3 {
+                    0 => &mut e.0,
+                    1 => &mut e.1,
+                    _ => &mut e.2,
+                };
+                let inject = &mut enc.spi_mut().inject;
+                match (n / 3) % 3 {
+                    0 => inject.bad_parity = 1,
+                    1 => inject.error_flag = 1,
+                    _ => inject.spi_errors = 1,
+                }
+            }
+            let report: Result<TickReport, Inactive> = servo.tick_timed(now);
+            let sampled = match l.tap.after_tick(&TELEMETRY, servo, &report) {
+                Some(sample) => {
+                    if link::offer(l.samples_in, &TELEMETRY, sample) {
+                        WAKE.set();
+                    }
+                    true
+                }
+                None => false,
             };
-            let inject = &mut enc.spi_mut().inject;
-            match (n / 3) % 3 {
-                0 => inject.bad_parity = 1,
-                1 => inject.error_flag = 1,
-                _ => inject.spi_errors = 1,
-            }
+            cx.shared.status.lock(|s| *s = servo.status(report));
+            (servo.timer().last, sampled)
+        });
+        if WAKE.is_set() {
+            // Also recovers a wake-up lost while the command task was returning.
+            let _ = command::spawn();
         }
-        let report: Result<TickReport, Inactive> = l.servo.tick_timed(now);
-        cx.shared.status.lock(|s| *s = l.servo.status(report));
         // Judge the true arm at the end of this period against x_d in f64 at the exact time
         // (reduced by f64 `fmod`, which is exact, not by the loop's fixed-point clock).
         let trig = JointTrig::new(&l.rig.theta().map(f64::from));
@@ -314,19 +515,98 @@ mod app {
             p.isr_overruns += 1;
         }
         cx.shared.judged.lock(|j| *j = p);
+        if *l.session {
+            let ticks = cx.shared.window.lock(|w| {
+                w.ticks += 1;
+                w.samples += u32::from(sampled);
+                w.step_max = w.step_max.max(step);
+                w.isr_max = w.isr_max.max(isr);
+                w.latency_max = w.latency_max.max(latency);
+                w.ticks
+            });
+            if ticks >= WINDOW_TICKS {
+                let _ = window_report::spawn();
+            }
+        }
         if p.ticks % RATE_HZ == 0 {
             let _ = report::spawn();
         }
-        if p.ticks >= DURATION_S * RATE_HZ {
+        if !*l.session && p.ticks >= DURATION_S * RATE_HZ {
             l.tick_timer.cr1().write(|w| w.cen().clear_bit());
             let _ = finish::spawn();
         }
     }
 
-    // Slots for the I/O tasks (issue 13 §3–§4), below the servo tick so that they can never
-    // delay it: a command task at priority 2 (UART frames in, requests to the servo tick
-    // through a queue it drains between ticks, replies out), telemetry at priority 1 (the
-    // snapshot below, decimated), flash writes at priority 1.
+    /// USART1: moves bytes between the UART and the queues until neither has any to move. A
+    /// received byte goes to the command task; while bytes wait to be sent, TX-empty
+    /// interrupts are on (QEMU's UART is ready again at once, so one interrupt sends them all).
+    #[task(binds = USART1, priority = 2, local = [usart, rx_in, tx_out])]
+    fn uart(cx: uart::Context) {
+        let l = cx.local;
+        let (mut received, mut sent) = (false, false);
+        loop {
+            let sr = l.usart.sr().read();
+            if sr.rxne().bit_is_set() {
+                let byte = l.usart.dr().read().bits() as u8;
+                if l.rx_in.enqueue(byte).is_err() {
+                    RX_DROPPED.fetch_add(1, Ordering::Relaxed);
+                }
+                received = true;
+            } else if sr.txe().bit_is_set() && l.tx_out.ready() {
+                if let Some(b) = l.tx_out.dequeue() {
+                    l.usart.dr().write(|w| unsafe { w.bits(u16::from(b)) });
+                    sent = true;
+                }
+            } else {
+                break;
+            }
+        }
+        let waiting = l.tx_out.ready();
+        let was_sending = l.usart.cr1().read().txeie().bit_is_set();
+        if waiting != was_sending {
+            l.usart.cr1().modify(|_, w| w.txeie().bit(waiting));
+        }
+        // New bytes, or room made (a command task that stopped for lack of room may go on).
+        if received || sent {
+            WAKE.set();
+            let _ = command::spawn();
+        }
+    }
+
+    /// The command task: frames in, replies and telemetry out, flash; below the UART's byte
+    /// interrupt and the tick. Runs until its queues are empty.
+    #[task(priority = 1, local = [task], shared = [servo])]
+    async fn command(cx: command::Context) {
+        let mut servo = Locked(cx.shared.servo);
+        loop {
+            WAKE.take();
+            let progress = cx.local.task.run(&mut servo, &TELEMETRY);
+            if progress.queued > 0 {
+                // Start the transmitter: its interrupt sends the queue.
+                rtic::pend(Interrupt::USART1);
+            }
+            if !WAKE.is_set() {
+                break;
+            }
+        }
+    }
+
+    /// A session's timing window (see the module documentation), in instructions.
+    #[task(priority = 1, shared = [window])]
+    async fn window_report(mut cx: window_report::Context) {
+        let w = cx.shared.window.lock(core::mem::take);
+        defmt::println!(
+            "WINDOW ticks={=u32} samples={=u32} step_max_instr={=u32} isr_max_instr={=u32} \
+             latency_max_instr={=u32} telemetry_overflows={=u32} rx_dropped={=u32}",
+            w.ticks,
+            w.samples,
+            to_instructions(w.step_max),
+            to_instructions(w.isr_max),
+            to_instructions(w.latency_max),
+            TELEMETRY.overflows(),
+            RX_DROPPED.load(Ordering::Relaxed)
+        );
+    }
 
     /// Once a second: the status line, from the tick's snapshot.
     #[task(priority = 1, shared = [status, judged])]

@@ -3,7 +3,7 @@
 //! command task; the servo tick only samples it.
 
 use super::messages::{Reason, Refusal, TrajectorySpec};
-use controller_core::{ArmGeometry, Circle, DesiredSample, Trajectory};
+use controller_core::{ArmGeometry, Circle, DesiredSample, Recurrence, Trajectory};
 use nalgebra::Vector2;
 
 /// max |d/dt (1 − e^(−kt³))| = G₁ k^(1/3), G₁ = max_u 3u^(2/3) e^(−u) (at u = kt³ = 2/3);
@@ -97,6 +97,13 @@ impl Trajectory<f32> for Path {
             Path::Hold(p) => DesiredSample::hold(Vector2::new(p[0], p[1])),
         }
     }
+
+    fn recurrence(&self) -> Recurrence {
+        match self {
+            Path::Circle(c) => c.recurrence(),
+            Path::Hold(_) => Recurrence::Constant { from: 0.0 },
+        }
+    }
 }
 
 /// The trajectory the servo loop follows: `blend` over [0, T), then `path` from T on.
@@ -155,6 +162,21 @@ impl Trajectory<f32> for Plan {
             Some(b) if t < b.duration => b.sample(t),
             Some(b) => self.path.sample(t - b.duration),
             None => self.path.sample(t),
+        }
+    }
+
+    /// The path's recurrence, later by the blend and earlier by the time skipped, so that the
+    /// loop's clock keeps a commanded path exact after any uptime as it does a built-in one.
+    fn recurrence(&self) -> Recurrence {
+        let shift = f64::from(self.blend.map_or(0.0, |b| b.duration)) - f64::from(self.skip);
+        let later = |from: f64| (from + shift).max(0.0);
+        match self.path.recurrence() {
+            Recurrence::Periodic { from, period } => Recurrence::Periodic {
+                from: later(from),
+                period,
+            },
+            Recurrence::Constant { from } => Recurrence::Constant { from: later(from) },
+            Recurrence::Never => Recurrence::Never,
         }
     }
 }
@@ -395,5 +417,54 @@ pub fn plan(spec: &TrajectorySpec, from: &DesiredSample<f32>, limits: &PlanLimit
                 skip: 0.0,
             })
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A plan sampled at t and at t + k·period agrees to f32 rounding, blend or not, late or
+    /// not; and during the blend the plan does not claim to repeat.
+    #[test]
+    fn plan_repeats_as_its_recurrence_says() {
+        let circle = Circle::<f32>::paper();
+        let from = DesiredSample::hold(Vector2::new(0.6, 0.3));
+        let blended = Plan {
+            blend: Some(Blend::new(&from, circle.center, 2.0)),
+            path: Path::Circle(circle),
+            skip: 0.0,
+        };
+        for plan in [
+            Plan::path(Path::Circle(circle)),
+            blended,
+            blended.starting_at(0.75),
+        ] {
+            let Recurrence::Periodic { from, period } = plan.recurrence() else {
+                panic!("{plan:?} should repeat");
+            };
+            let Recurrence::Periodic {
+                from: circle_from, ..
+            } = circle.recurrence()
+            else {
+                panic!("the paper's circle repeats");
+            };
+            let shift = plan.blend().map_or(0.0, |b| b.duration()) - plan.skip;
+            assert_eq!(from, circle_from + f64::from(shift));
+            for t in [0.0, 0.37, 1.9, 4.2] {
+                let t = from + t;
+                let a = plan.sample(t as f32).position;
+                let b = plan.sample((t + 3.0 * period) as f32).position;
+                assert!((a - b).norm() < 1e-5, "{t}: {a} vs {b}");
+            }
+        }
+        let hold = Plan {
+            blend: Some(Blend::new(&from, [0.5, 0.5], 1.5)),
+            path: Path::Hold([0.5, 0.5]),
+            skip: 0.5,
+        };
+        assert_eq!(hold.recurrence(), Recurrence::Constant { from: 1.0 });
+        assert!((hold.sample(1.0).position - hold.sample(1e6).position).norm() < 1e-6);
+        assert!((hold.sample(0.2).position - hold.sample(1.0).position).norm() > 1e-3);
     }
 }

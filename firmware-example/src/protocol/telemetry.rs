@@ -179,4 +179,10 @@ impl TelemetrySender {
         self.seq = self.seq.wrapping_add(1);
         Some(n)
     }
+
+    /// Passes over a sample the link had no room for: its sequence number is not reused, so
+    /// the host counts it as lost.
+    pub fn skip(&mut self) {
+        self.seq = self.seq.wrapping_add(1);
+    }
 }

@@ -7,6 +7,7 @@
 //! | [`image`] | the saved bytes: magic, version, arm fingerprint, φ̂, settings, CRC-32C |
 //! | [`ram`] | a NOR flash in RAM that can lose power on purpose (tests, emulator) |
 //! | [`layout`] | where the region sits on the STM32F405 |
+//! | `stm32f4` | (MCU builds) the STM32F4's flash as a `NorFlash` that unlocks per call |
 //!
 //! [`FlashStore`] works on any blocking `embedded_storage::nor_flash::NorFlash` (the
 //! STM32F4 HAL's flash is one); `sequential-storage` is async, and is driven here to
@@ -15,6 +16,8 @@
 pub mod image;
 pub mod layout;
 pub mod ram;
+#[cfg(all(feature = "rt", target_os = "none"))]
+pub mod stm32f4;
 
 pub use image::{fingerprint, Image, MAX_IMAGE};
 
