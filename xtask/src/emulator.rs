@@ -45,16 +45,14 @@ impl Qemu<'_> {
             semihosting.push_str(a);
         }
         let mut qemu = Command::new("qemu-system-arm");
-        qemu.args([
-            "-M",
-            self.machine,
-            "-nographic",
-            "-monitor",
-            "none",
-            "-serial",
-            "none",
-        ])
-        .args(["-semihosting-config", &semihosting]);
+        qemu.args(["-M", self.machine, "-nographic"]);
+        // No monitor and no serial port unless `extra` connects them (the QEMU session).
+        for device in ["-monitor", "-serial"] {
+            if !self.extra.contains(&device) {
+                qemu.args([device, "none"]);
+            }
+        }
+        qemu.args(["-semihosting-config", &semihosting]);
         if let Some(shift) = self.icount_shift {
             qemu.args(["-icount", &format!("shift={shift},align=off,sleep=off")]);
         }

@@ -12,6 +12,7 @@ mod emulator;
 mod generated;
 mod qemu;
 mod readme;
+mod session;
 mod setup;
 mod test;
 

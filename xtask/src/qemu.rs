@@ -6,6 +6,8 @@
 //! is deterministic), decodes its defmt output with `defmt-print`, and ends with
 //! `qemu closed loop: max|e| 10-20 s = <value> mm, faults = <n>`. `--start-time S` starts
 //! the loop's trajectory clock at S seconds (passed as the semihosting command line).
+//! Before that last line it runs the QEMU session (`session.rs`: the same firmware driven
+//! over its UART by servoctl's client) and prints its line, `qemu session: …`.
 
 use crate::emulator::Qemu;
 use crate::setup::{cargo, ensure_defmt_print, ensure_qemu, ensure_thumb_target, run as sh, target_dir};
@@ -66,22 +68,7 @@ pub fn closed_loop() -> Result<Outcome, String> {
 
 /// The closed loop with its trajectory clock started at `start_time` seconds.
 pub fn closed_loop_at(start_time: &str) -> Result<Outcome, String> {
-    ensure_thumb_target()?;
-    ensure_qemu()?;
-    ensure_defmt_print()?;
-    sh(cargo()
-        .args([
-            "build",
-            "-p",
-            "firmware-example",
-            "--features",
-            "qemu",
-            "--bin",
-            BIN,
-        ])
-        .args(["--target", TARGET, "--release"])
-        .env("DEFMT_LOG", "info"))?;
-    let elf = target_dir().join(TARGET).join("release").join(BIN);
+    let elf = build()?;
     let start_arg = format!("start-time={start_time}");
     let mut errors = Vec::new();
     let finished = Qemu {
@@ -117,6 +104,62 @@ pub fn closed_loop_at(start_time: &str) -> Result<Outcome, String> {
     Ok(outcome)
 }
 
+/// Builds the QEMU firmware (release, defmt at info); its ELF.
+fn build() -> Result<std::path::PathBuf, String> {
+    ensure_thumb_target()?;
+    ensure_qemu()?;
+    ensure_defmt_print()?;
+    sh(cargo()
+        .args([
+            "build",
+            "-p",
+            "firmware-example",
+            "--features",
+            "qemu",
+            "--bin",
+            BIN,
+        ])
+        .args(["--target", TARGET, "--release"])
+        .env("DEFMT_LOG", "info"))?;
+    Ok(target_dir().join(TARGET).join("release").join(BIN))
+}
+
+/// The QEMU session (see `session.rs`) on the QEMU firmware; its numbers are also written
+/// to `<target>/qemu/session.json`.
+pub fn session() -> Result<crate::session::SessionOutcome, String> {
+    let elf = build()?;
+    let o = crate::session::run(&elf, ICOUNT_SHIFT, BIN)?;
+    crate::session::save(&o)?;
+    eprintln!(
+        "  session: {:.1} s wall; new path max|e| {:.3} mm, x_d {:.4} mm off the circle ({} samples); \
+         fault {:#06x} ({}); tick with telemetry at full rate / none: step max {} / {} instructions \
+         (status {} / {}), tick handler max {} / {}, latency max {} / {}, command-task lock max {} / {} \
+         ({} / {} windows); {} telemetry \
+         frames lost on the link; {} bad frames sent",
+        o.wall_seconds,
+        o.tracking_max_error_mm,
+        o.tracking_off_circle_mm,
+        o.tracking_samples,
+        o.fault_code,
+        o.fault_text,
+        o.full_rate.step_max,
+        o.no_telemetry.step_max,
+        o.full_rate.step_max_status,
+        o.no_telemetry.step_max_status,
+        o.full_rate.isr_max,
+        o.no_telemetry.isr_max,
+        o.full_rate.latency_max,
+        o.no_telemetry.latency_max,
+        o.full_rate.lock_max,
+        o.no_telemetry.lock_max,
+        o.full_rate.windows,
+        o.no_telemetry.windows,
+        o.telemetry_lost,
+        o.bad_frames_sent
+    );
+    Ok(o)
+}
+
 /// The last closed loop's numbers, for the README's generated sections.
 pub fn outcome_path() -> std::path::PathBuf {
     target_dir().join("qemu").join("closed-loop.json")
@@ -130,6 +173,12 @@ fn summary(o: &Outcome) -> String {
 }
 
 pub fn run(args: &[String]) -> Result<(), String> {
+    if let [flag] = args {
+        if flag == "--session" {
+            println!("{}", session()?.line());
+            return Ok(());
+        }
+    }
     let start_time = match args {
         [] => "0".to_string(),
         [flag, s]
@@ -141,12 +190,14 @@ pub fn run(args: &[String]) -> Result<(), String> {
         }
         _ => {
             return Err(format!(
-                "usage: `cargo xtask qemu [--start-time SECONDS]` (got `{}`)",
+                "usage: `cargo xtask qemu [--start-time SECONDS | --session]` (got `{}`)",
                 args.join(" ")
             ))
         }
     };
+    let session = session()?;
     let o = closed_loop_at(&start_time)?;
+    println!("{}", session.line());
     eprintln!(
         "  {} steps at 10 kHz of simulated time in {:.1} s wall; step max {} of {} instructions; \
          {} frames dropped",
@@ -188,9 +239,11 @@ pub fn thumb_builds() -> Result<(), String> {
 /// step run and no simulation overrun.
 pub fn check_in_test() -> Result<Outcome, String> {
     thumb_builds()?;
+    let s = session()?;
+    println!("{} ({:.1} s wall)", s.line(), s.wall_seconds);
     let o = closed_loop()?;
     println!("{} ({:.1} s wall)", summary(&o), o.wall_seconds);
-    let mut problems = Vec::new();
+    let mut problems = s.problems();
     if o.max_error_mm.is_nan() || o.max_error_mm >= MAX_ERROR_BOUND_MM {
         problems.push(format!(
             "max|e| {} mm ≥ {} mm",

@@ -24,7 +24,8 @@
 //! `RESULT …` is what xtask reads. With `session` on the command line the app instead boots
 //! disarmed, as a board does, runs until QEMU is stopped and is driven over the UART (the
 //! session of `cargo xtask qemu`); every 2500 ticks it logs a `WINDOW` line with the longest
-//! step, tick and tick latency of those ticks and how many telemetry samples they took.
+//! step, tick handler and tick latency of those ticks, how many telemetry samples they took,
+//! and the longest section the command task held the servo loop's lock (holding the tick off).
 #![no_std]
 #![no_main]
 
@@ -65,6 +66,31 @@ static TELEMETRY: TelemetryControl = TelemetryControl::new();
 static WAKE: Wake = Wake::new();
 /// Received bytes dropped because the command task fell behind by a whole receive queue.
 static RX_DROPPED: AtomicU32 = AtomicU32::new(0);
+/// The longest the command task held the servo loop's lock (which holds the tick off), in
+/// step-counter counts, since the last `WINDOW` line.
+static LOCK_MAX: AtomicU32 = AtomicU32::new(0);
+
+/// The step counter (TIM5), read where its owner, the tick, cannot lend it.
+fn step_count() -> u32 {
+    // SAFETY: a read of the free-running counter's CNT register, which has no side effect.
+    unsafe { (*stm32f4xx_hal::pac::TIM5::ptr()).cnt().read().bits() }
+}
+
+/// The servo loop's RTIC lock for the command handler, timing each section it holds.
+struct TimedLock<M>(M);
+
+impl<M: rtic::Mutex> firmware_example::protocol::Exclusive for TimedLock<M> {
+    type Target = M::T;
+
+    fn lock<R>(&mut self, f: impl FnOnce(&mut M::T) -> R) -> R {
+        self.0.lock(|target| {
+            let start = step_count();
+            let r = f(target);
+            LOCK_MAX.fetch_max(step_count().wrapping_sub(start), Ordering::Relaxed);
+            r
+        })
+    }
+}
 
 /// The emulated flash: two 2 KB pages (sequential-storage needs two; a saved image takes
 /// ≈ 146 bytes).
@@ -212,7 +238,7 @@ mod app {
     use controller_core::{ArmGeometry, Circle, Joint, Trajectory};
     use defmt_semihosting as _;
     use firmware_example::board;
-    use firmware_example::link::{self, CommandTask, Locked, RxQueue, TelemetryQueue, TxQueue};
+    use firmware_example::link::{self, CommandTask, RxQueue, TelemetryQueue, TxQueue};
     use firmware_example::pose::pose_with_theta2;
     use firmware_example::protocol::messages::{StorageFailure, SubTaskSpec, TrajectorySpec};
     use firmware_example::protocol::plan::Path;
@@ -577,7 +603,7 @@ mod app {
     /// interrupt and the tick. Runs until its queues are empty.
     #[task(priority = 1, local = [task], shared = [servo])]
     async fn command(cx: command::Context) {
-        let mut servo = Locked(cx.shared.servo);
+        let mut servo = TimedLock(cx.shared.servo);
         loop {
             WAKE.take();
             let progress = cx.local.task.run(&mut servo, &TELEMETRY);
@@ -597,12 +623,13 @@ mod app {
         let w = cx.shared.window.lock(core::mem::take);
         defmt::println!(
             "WINDOW ticks={=u32} samples={=u32} step_max_instr={=u32} isr_max_instr={=u32} \
-             latency_max_instr={=u32} telemetry_overflows={=u32} rx_dropped={=u32}",
+             latency_max_instr={=u32} lock_max_instr={=u32} telemetry_overflows={=u32} rx_dropped={=u32}",
             w.ticks,
             w.samples,
             to_instructions(w.step_max),
             to_instructions(w.isr_max),
             to_instructions(w.latency_max),
+            to_instructions(LOCK_MAX.swap(0, Ordering::Relaxed)),
             TELEMETRY.overflows(),
             RX_DROPPED.load(Ordering::Relaxed)
         );
