@@ -13,6 +13,14 @@
 //! for the length of a copy. Logging over defmt-rtt; `cargo run` flashes it through
 //! probe-rs (see `.cargo/config.toml`).
 //!
+//! The host link (issue 13, PROTOCOL.md): USART1 at 115200 8N1; its interrupt (priority 2)
+//! moves bytes through lock-free queues, the command task (priority 1, `firmware_example::link`)
+//! owns the command handler and the flash store and reaches the loop, a shared resource,
+//! through its lock (ceiling: the tick's priority) for short sections; telemetry samples go
+//! from the tick through a queue. Settings and φ̂ live in sectors 10–11 (`storage::layout`,
+//! `memory/stm32f405.x` keeps the program below them); at boot they are loaded and applied,
+//! or the build's defaults are kept and the reason logged.
+//!
 //! Example wiring (ODrive v3.x header names in brackets; adapt to your board):
 //!
 //! | signal | pin |
@@ -22,6 +30,7 @@
 //! | PWM joints 1–3 (TIM1 CH1–3, 20 kHz) | PA8, PA9, PA10 |
 //! | direction joints 1–3 | PB0, PB1, PB2 |
 //! | driver enable joints 1–3 | PC6, PC7, PC8 |
+//! | USART1 TX / RX (host link) | PB6 / PB7 |
 //!
 //! This assumes three sign–magnitude (PH/EN) DC-motor bridges; ODrive's own three-phase
 //! stage would need field-oriented current control underneath, which this example does not
@@ -29,9 +38,13 @@
 #![no_std]
 #![no_main]
 
-use controller_core::Circle;
+use core::sync::atomic::{AtomicU32, Ordering};
 use embedded_hal_bus::spi::{AtomicDevice, NoDelay};
 use embedded_hal_bus::util::AtomicCell;
+use firmware_example::link::Wake;
+use firmware_example::protocol::{Plan, TelemetryControl};
+use firmware_example::storage::stm32f4::Stm32f4Flash;
+use firmware_example::storage::FlashStore;
 use firmware_example::{As5047, Motor, ServoLoop};
 use stm32f4xx_hal::gpio::{Output, Pin};
 use stm32f4xx_hal::pac;
@@ -62,7 +75,19 @@ type Motors = (
     Drive<1, 'B', 1, 'C', 7>,
     Drive<2, 'B', 2, 'C', 8>,
 );
-type Servo = firmware_example::board::Servo<Encoders, Motors, Circle<f32>>;
+type Servo = firmware_example::board::Servo<Encoders, Motors, Plan>;
+type Store = FlashStore<Stm32f4Flash>;
+type Uart = pac::USART1;
+
+/// The host link's baud rate.
+const BAUD: u32 = 115_200;
+
+/// The telemetry switches, shared by the tick (sampling) and the command task (decimation).
+static TELEMETRY: TelemetryControl = TelemetryControl::new();
+/// Work queued for the command task.
+static WAKE: Wake = Wake::new();
+/// Bytes lost on the way in: a full receive queue, or the UART's overrun, framing, noise.
+static RX_LOST: AtomicU32 = AtomicU32::new(0);
 
 /// Every way the firmware dies (a panic, defmt's panic, a fault exception) ends here:
 /// the outputs go safe through the registers themselves (TIM1's main output off, the
@@ -89,10 +114,19 @@ mod app {
     use core::mem::MaybeUninit;
     use cortex_m::peripheral::DWT;
     use defmt_rtt as _;
+    use firmware_example::link::{self, CommandTask, Locked, RxQueue, TelemetryQueue, TxQueue};
+    use firmware_example::protocol::messages::{StorageFailure, SubTaskSpec, Telemetry, TrajectorySpec};
+    use firmware_example::protocol::plan::Path;
+    use firmware_example::protocol::{CommandHandler, Direct, HandlerConfig, Link, TelemetryTap};
+    use firmware_example::storage::layout::STM32F405_REGION;
+    use firmware_example::storage::{fingerprint, ParameterStore};
     use firmware_example::{board, Inactive, State, Status};
-    use stm32f4xx_hal::pac::TIM1;
+    use heapless::spsc::{Consumer, Producer, Queue};
+    use stm32f4xx_hal::flash::LockedFlash;
+    use stm32f4xx_hal::pac::{Interrupt, TIM1};
     use stm32f4xx_hal::prelude::*;
     use stm32f4xx_hal::rcc::Config;
+    use stm32f4xx_hal::serial::{Rx, Tx};
     use stm32f4xx_hal::spi::{Mode, Phase, Polarity};
     use stm32f4xx_hal::timer::{Event, Flag, PwmHzManager};
 
@@ -104,17 +138,29 @@ mod app {
 
     #[shared]
     struct Shared {
-        /// The servo tick's last snapshot, for the status task (and, later, telemetry).
+        /// The servo loop: run by the tick, reached by the command handler between ticks.
+        servo: Servo,
+        /// The servo tick's last snapshot, for the status task.
         status: Status,
     }
 
     #[local]
     struct Local {
-        servo: Servo,
         pwm: PwmHzManager<TIM1>,
+        samples_in: Producer<'static, Telemetry, { link::TELEMETRY_CAPACITY }>,
+        uart_tx: Tx<Uart>,
+        uart_rx: Rx<Uart>,
+        rx_in: Producer<'static, u8, { link::RX_CAPACITY }>,
+        tx_out: Consumer<'static, u8, { link::TX_CAPACITY }>,
+        task: CommandTask<'static, Store>,
     }
 
-    #[init(local = [bus: MaybeUninit<AtomicCell<Bus>> = MaybeUninit::uninit()])]
+    #[init(local = [
+        bus: MaybeUninit<AtomicCell<Bus>> = MaybeUninit::uninit(),
+        rx_queue: RxQueue = Queue::new(),
+        tx_queue: TxQueue = Queue::new(),
+        sample_queue: TelemetryQueue = Queue::new(),
+    ])]
     fn init(cx: init::Context) -> (Shared, Local) {
         let dp = cx.device;
         let mut cp = cx.core;
@@ -174,17 +220,59 @@ mod app {
         );
 
         let config = board::servo_config(RATE_HZ as f32, DEADLINE_CYCLES, ActuationDelay::None);
+        let trajectory = board::trajectory();
         let mut servo = match ServoLoop::new(
             config,
             board::adaptation(),
             board::null_space(),
-            board::trajectory(),
+            Plan::path(Path::Circle(trajectory)),
             encoders,
             motors,
         ) {
             Ok(s) => s,
             Err(e) => defmt::panic!("configuration refused: {}", e),
         };
+
+        // The command handler, and the settings and φ̂ saved in sectors 10–11, if any.
+        let flash = Stm32f4Flash::new(LockedFlash::new(dp.FLASH), STM32F405_REGION);
+        let Ok(mut store) = FlashStore::new(flash, STM32F405_REGION, fingerprint(&config)) else {
+            defmt::panic!("the flash region is not two whole sectors")
+        };
+        let arm = board::ARM;
+        let mut handler = CommandHandler::new(
+            HandlerConfig::example(SYSCLK_HZ, config.controller.torque_limit),
+            SubTaskSpec::JointTarget {
+                joint: arm.subtask.joint.number(),
+                target: arm.subtask.target,
+            },
+            TrajectorySpec::Circle {
+                center: trajectory.center,
+                radius: trajectory.radius,
+                angular_rate: trajectory.angular_rate,
+                ramp_rate: trajectory.ramp_rate,
+                lead_in: 0.0,
+            },
+        );
+        match store.load() {
+            Ok(image) => {
+                let mut direct = Direct(&mut servo);
+                let mut link = Link {
+                    servo: &mut direct,
+                    store: &mut store,
+                    telemetry: &TELEMETRY,
+                };
+                match handler.restore(&image, &mut link) {
+                    Ok(()) => defmt::info!("settings and φ̂ loaded from flash"),
+                    Err(r) => defmt::warn!(
+                        "the image in flash was refused, defaults kept: {}",
+                        defmt::Display2Format(&r)
+                    ),
+                }
+            }
+            Err(StorageFailure::Empty) => defmt::info!("flash empty: the build's settings"),
+            Err(f) => defmt::warn!("flash not loaded, defaults kept: {}", defmt::Display2Format(&f)),
+        }
+
         // The arm must be at the home pose at power-up (motor-side encoders are not absolute).
         match servo.arm(Some(board::HOME)) {
             Ok(r) => defmt::info!(
@@ -197,14 +285,41 @@ mod app {
             // Stays disarmed (outputs safe); the status task reports it.
             Err(e) => defmt::error!("refused to arm: {}", e),
         }
+
+        // USART1 on PB6/PB7: RX interrupt on; TX-empty interrupts while bytes wait.
+        let serial = match dp
+            .USART1
+            .serial::<u8>((gpiob.pb6, gpiob.pb7), BAUD.bps(), &mut rcc)
+        {
+            Ok(s) => s,
+            Err(_) => defmt::panic!("USART1 cannot run at {=u32} baud", BAUD),
+        };
+        let (uart_tx, mut uart_rx) = serial.split();
+        uart_rx.listen();
+        let (rx_in, rx_out) = cx.local.rx_queue.split();
+        let (tx_in, tx_out) = cx.local.tx_queue.split();
+        let (samples_in, samples_out) = cx.local.sample_queue.split();
+        let task = CommandTask::new(handler, store, rx_out, tx_in, samples_out);
+
         pwm.listen(Event::Update);
         let status = servo.status(Err(Inactive::Disarmed));
-        (Shared { status }, Local { servo, pwm })
+        (
+            Shared { servo, status },
+            Local {
+                pwm,
+                samples_in,
+                uart_tx,
+                uart_rx,
+                rx_in,
+                tx_out,
+                task,
+            },
+        )
     }
 
     /// The servo tick: TIM1's update (20 kHz), a step on every second one. Highest priority;
-    /// owns the loop and the timer.
-    #[task(binds = TIM1_UP_TIM10, priority = 3, local = [servo, pwm, odd: bool = false, ticks: u32 = 0], shared = [status])]
+    /// runs the loop, takes telemetry samples.
+    #[task(binds = TIM1_UP_TIM10, priority = 3, local = [pwm, samples_in, tap: TelemetryTap = TelemetryTap::new(), odd: bool = false, ticks: u32 = 0], shared = [servo, status])]
     fn servo_tick(mut cx: servo_tick::Context) {
         let l = cx.local;
         l.pwm.clear_flags(Flag::Update);
@@ -212,36 +327,98 @@ mod app {
         if !*l.odd {
             return;
         }
-        let report = l.servo.tick_timed(DWT::cycle_count);
-        // At the ceiling of `status`: this lock masks nothing.
-        cx.shared.status.lock(|s| *s = l.servo.status(report));
+        // At the ceiling of `servo` and `status`: these locks mask nothing.
+        cx.shared.servo.lock(|servo| {
+            let report = servo.tick_timed(DWT::cycle_count);
+            if let Some(sample) = l.tap.after_tick(&TELEMETRY, servo, &report) {
+                if link::offer(l.samples_in, &TELEMETRY, sample) {
+                    WAKE.set();
+                }
+            }
+            cx.shared.status.lock(|s| *s = servo.status(report));
+        });
+        if WAKE.is_set() {
+            // Also recovers a wake-up lost while the command task was returning.
+            let _ = command::spawn();
+        }
         *l.ticks = l.ticks.wrapping_add(1);
         if *l.ticks % RATE_HZ == 0 {
             let _ = status_report::spawn();
         }
     }
 
-    // Slots for the I/O tasks (issue 13 §3–§4), below the servo tick so that they can never
-    // delay it: a command task at priority 2 (USART frames in; requests to the servo tick
-    // through a queue it drains between ticks; replies out), telemetry at priority 1 (the
-    // `status` snapshot, decimated), flash writes at priority 1.
+    /// USART1: moves bytes between the UART and the queues until neither has any to move; TX
+    /// interrupts are on while bytes wait to be sent.
+    #[task(binds = USART1, priority = 2, local = [uart_tx, uart_rx, rx_in, tx_out])]
+    fn uart(cx: uart::Context) {
+        let l = cx.local;
+        let (mut received, mut sent) = (false, false);
+        loop {
+            if l.uart_rx.is_rx_not_empty() {
+                match _embedded_hal_serial_nb_Read::read(l.uart_rx) {
+                    Ok(byte) if l.rx_in.enqueue(byte).is_ok() => {}
+                    // A full queue, or overrun / framing / noise: the frame's CRC or COBS
+                    // check drops what the byte belonged to.
+                    _ => {
+                        RX_LOST.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+                received = true;
+            } else if l.uart_tx.is_tx_empty() && l.tx_out.ready() {
+                if let Some(b) = l.tx_out.dequeue() {
+                    let _ = _embedded_hal_serial_nb_Write::write(l.uart_tx, b);
+                    sent = true;
+                }
+            } else {
+                break;
+            }
+        }
+        if l.tx_out.ready() {
+            l.uart_tx.listen();
+        } else {
+            l.uart_tx.unlisten();
+        }
+        if received || sent {
+            WAKE.set();
+            let _ = command::spawn();
+        }
+    }
+
+    /// The command task: frames in, replies and telemetry out, flash (saves and loads only
+    /// while disarmed: an erase stalls the flash for 1–2 s); below the UART and the tick.
+    #[task(priority = 1, local = [task], shared = [servo])]
+    async fn command(cx: command::Context) {
+        let mut servo = Locked(cx.shared.servo);
+        loop {
+            WAKE.take();
+            let progress = cx.local.task.run(&mut servo, &TELEMETRY);
+            if progress.queued > 0 {
+                rtic::pend(Interrupt::USART1);
+            }
+            if !WAKE.is_set() {
+                break;
+            }
+        }
+    }
 
     /// Once a second: the status line, from the tick's snapshot.
     #[task(priority = 1, shared = [status])]
     async fn status_report(mut cx: status_report::Context) {
         let s = cx.shared.status.lock(|s| *s);
         defmt::info!(
-            "{} step last {=u32} max {=u32} cycles (deadline {=u32}); dropped {=u32} faults {=u32}",
+            "{} step last {=u32} max {=u32} cycles (deadline {=u32}); dropped {=u32} faults {=u32}; \
+             telemetry overflows {=u32}, bytes lost {=u32}",
             s.state,
             s.timer.last,
             s.timer.max,
             DEADLINE_CYCLES,
             s.counters.dropped_frames,
-            s.counters.faults
+            s.counters.faults,
+            TELEMETRY.overflows(),
+            RX_LOST.load(Ordering::Relaxed)
         );
         if let State::Faulted(f) = s.state {
-            // The application decides what clears a fault (a button, a host command); this
-            // example only reports it.
+            // Cleared by the host (`servoctl clear-fault`), then armed again (`servoctl arm`).
             defmt::warn!("fault {=u16:#x} latched: {}", f.code(), f);
         }
     }
