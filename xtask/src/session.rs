@@ -439,6 +439,14 @@ fn drive(
         Response::Settings(s) => s,
         other => return Err(format!("settings: unexpected reply {other:?}")),
     };
+    // φ̂ written first (to the arm's nominal parameters, as after an identification): the
+    // tracking judged below then does not depend on how long, in the emulator's time, the
+    // adaptation has run when the new path arrives — which wall-clock timing decides.
+    let nominal = firmware_example::board::ARM.parameters.to_vector();
+    b.command(&Request::SetParameters(nominal.into()))?;
+    if b.phi()? != <[f32; 12]>::from(nominal) {
+        return Err("φ̂ written before arming did not read back".into());
+    }
     b.command(&Request::Arm {
         home: Some(firmware_example::board::HOME),
     })?;

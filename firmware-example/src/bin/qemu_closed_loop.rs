@@ -566,13 +566,17 @@ mod app {
     /// USART1: moves bytes between the UART and the queues until neither has any to move. A
     /// received byte goes to the command task; while bytes wait to be sent, TX-empty
     /// interrupts are on (QEMU's UART is ready again at once, so one interrupt sends them all).
+    /// With the receive queue full the byte is left in the UART and its interrupt turned off
+    /// until the command task has made room: QEMU delivers no further byte while one waits, so
+    /// the emulated link loses nothing however slowly the emulator runs against the host (a
+    /// board's UART would overrun instead, and the frame's CRC drop what was lost).
     #[task(binds = USART1, priority = 2, local = [usart, rx_in, tx_out])]
     fn uart(cx: uart::Context) {
         let l = cx.local;
         let (mut received, mut sent) = (false, false);
         loop {
             let sr = l.usart.sr().read();
-            if sr.rxne().bit_is_set() {
+            if sr.rxne().bit_is_set() && l.rx_in.ready() {
                 let byte = l.usart.dr().read().bits() as u8;
                 if l.rx_in.enqueue(byte).is_err() {
                     RX_DROPPED.fetch_add(1, Ordering::Relaxed);
@@ -588,9 +592,12 @@ mod app {
             }
         }
         let waiting = l.tx_out.ready();
-        let was_sending = l.usart.cr1().read().txeie().bit_is_set();
-        if waiting != was_sending {
-            l.usart.cr1().modify(|_, w| w.txeie().bit(waiting));
+        let room = l.rx_in.ready();
+        let cr1 = l.usart.cr1().read();
+        if waiting != cr1.txeie().bit_is_set() || room != cr1.rxneie().bit_is_set() {
+            l.usart
+                .cr1()
+                .modify(|_, w| w.txeie().bit(waiting).rxneie().bit(room));
         }
         // New bytes, or room made (a command task that stopped for lack of room may go on).
         if received || sent {
@@ -606,11 +613,10 @@ mod app {
         let mut servo = TimedLock(cx.shared.servo);
         loop {
             WAKE.take();
-            let progress = cx.local.task.run(&mut servo, &TELEMETRY);
-            if progress.queued > 0 {
-                // Start the transmitter: its interrupt sends the queue.
-                rtic::pend(Interrupt::USART1);
-            }
+            let _ = cx.local.task.run(&mut servo, &TELEMETRY);
+            // The UART's interrupt starts the transmitter for what was queued and takes bytes
+            // again if it had stopped for want of room.
+            rtic::pend(Interrupt::USART1);
             if !WAKE.is_set() {
                 break;
             }
