@@ -108,7 +108,7 @@ pub fn evaluate<T: Real, N: NullSpace<T>>(
 
     // (9) e = x_d − x and (10) ė = ẋ_d − J θ̇.
     let task_error = desired.position - kinematics.position;
-    let task_error_rate = desired.velocity - kinematics.jacobian * theta_dot;
+    let task_error_rate = desired.velocity - kinematics.velocity;
 
     // (11): r_a must produce the task velocity u = ẋ_d + αe (J r_a = u); u̇ for ṙ_a.
     let task_velocity = desired.velocity + law.alpha.component_mul(&task_error);

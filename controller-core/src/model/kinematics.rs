@@ -14,13 +14,16 @@ pub struct Kinematics<T: Real> {
     pub jacobian: Matrix2x3<T>,
     /// dJ/dt along θ̇.
     pub jacobian_dot: Matrix2x3<T>,
+    /// ẋ = J θ̇ (eq. 6), m/s.
+    pub velocity: Vector2<T>,
 }
 
 impl<T: Real> Kinematics<T> {
     /// x, J and J̇ at (θ, θ̇).
     ///
     /// With uₖ = lₖ(cos θ₁..ₖ, sin θ₁..ₖ) the link vectors and ωₖ = θ̇₁+…+θ̇ₖ, column i of J
-    /// is the perpendicular of Σ_{k≥i} uₖ, and column i of J̇ is −Σ_{k≥i} ωₖ uₖ.
+    /// is the perpendicular of Σ_{k≥i} uₖ, and column i of J̇ is −Σ_{k≥i} ωₖ uₖ; so
+    /// ẋ = J θ̇ = Σᵢ θ̇ᵢ perp(Σ_{k≥i} uₖ) = perp(Σₖ ωₖ uₖ), the perpendicular of −(column 1 of J̇).
     #[inline(always)]
     pub fn new(geometry: &ArmGeometry<T>, trig: &JointTrig<T>, joint_velocity: &Vector3<T>) -> Self {
         let [l1, l2, l3] = geometry.link_lengths;
@@ -43,6 +46,7 @@ impl<T: Real> Kinematics<T> {
             position: tip1,
             jacobian,
             jacobian_dot,
+            velocity: perp(d1),
         }
     }
 }
