@@ -77,7 +77,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
         eprintln!("wrote {}", path.display());
     }
     println!(
-        "goals of issue 5 (M4F): {}",
+        "speed goals (M4F): {}",
         if report.goals.iter().all(|g| g.met) {
             "met"
         } else {

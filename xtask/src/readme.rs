@@ -50,16 +50,16 @@ pub fn bench_table(i: &Inputs, _: &str) -> Result<String, String> {
             .find(|g| g.key == k)
             .map(|g| {
                 format!(
-                    "≤ {}, ≤ {} B: {}",
+                    "≤ {}{}: {}",
                     g.goal_instructions,
-                    g.goal_stack_bytes,
+                    g.goal_stack_bytes.map_or(String::new(), |b| format!(", ≤ {b} B")),
                     if g.met { "met" } else { "**not met**" }
                 )
             })
             .unwrap_or_default()
     };
     let mut s = String::from(
-        "| function (f32) | M4F instructions | stack | est. STM32F405 cycles (µs at 168 MHz) | issue 5 goal |\n\
+        "| function (f32) | M4F instructions | stack | est. STM32F405 cycles (µs at 168 MHz) | goal |\n\
          |---|---:|---:|---:|---|\n",
     );
     let (trig, trig_stack) = c("joint_trig")?;
@@ -93,8 +93,9 @@ pub fn bench_table(i: &Inputs, _: &str) -> Result<String, String> {
     }
     let (n, st) = c("servo_loop_iteration")?;
     s += &format!(
-        "| firmware servo-loop iteration (3 encoder reads, observers, trajectory, step, 3 outputs) | {n} | {st} B | {} | |\n",
-        cycles(r, "servo_loop_iteration")
+        "| firmware servo-loop iteration (3 encoder reads, observers, trajectory, step, 3 outputs) | {n} | {st} B | {} | {} |\n",
+        cycles(r, "servo_loop_iteration"),
+        goal("servo_loop_iteration")
     );
     let adaptive = r.cycles.iter().find(|c| c.key == "adaptive_step");
     let flash = r
@@ -106,7 +107,7 @@ pub fn bench_table(i: &Inputs, _: &str) -> Result<String, String> {
     s += &format!(
         "\nNow: adaptive step {} instructions and {} B of stack (first written: 1631 and 1024 B, lever \
          history row 0); about {} of its instructions are FPU arithmetic (executed-instruction mix of \
-         the profile trace); the step's code is {:.1} KB of Flash (four compiled copies); f32 τ within \
+         the profile trace); the step's code is {:.1} KB of Flash (one compiled step per controller type); f32 τ within \
          {} relative of the f64 reference on the target at the issue's states (goal 10⁻⁴).\n",
         c("adaptive_step")?.0,
         c("adaptive_step")?.1,

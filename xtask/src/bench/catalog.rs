@@ -1,5 +1,5 @@
 //! What the bench measures: the machines, the functions (report key, firmware symbol, what
-//! it is), the steps the hidden-cost checks apply to, and issue 5's goals.
+//! it is), the steps the hidden-cost checks apply to, and the speed goals.
 
 /// A QEMU machine the bench firmware runs on.
 pub struct Machine {
@@ -25,7 +25,7 @@ pub struct Function {
 pub struct Goal {
     pub key: &'static str,
     pub instructions: u64,
-    pub stack_bytes: u64,
+    pub stack_bytes: Option<u64>,
 }
 
 pub const MACHINES: [Machine; 2] = [
@@ -148,27 +148,38 @@ pub const STEP_KEYS: [&str; 4] = [
     "adaptive_step_no_subtask",
 ];
 
-/// Issue 5's goals (M4F).
-pub const GOALS: [Goal; 4] = [
-    Goal {
-        key: "emk_step",
-        instructions: 480,
-        stack_bytes: 256,
-    },
+/// The speed goals (M4F): instructions at most, stack at most (`None`: no stack goal). The
+/// damped steps' goal is not to get slower than before the augmented-Jacobian formulation.
+pub const GOALS: [Goal; 6] = [
     Goal {
         key: "adaptive_step",
-        instructions: 550,
-        stack_bytes: 256,
+        instructions: 480,
+        stack_bytes: Some(160),
+    },
+    Goal {
+        key: "emk_step",
+        instructions: 380,
+        stack_bytes: Some(160),
+    },
+    Goal {
+        key: "adaptive_step_no_subtask",
+        instructions: 520,
+        stack_bytes: Some(160),
+    },
+    Goal {
+        key: "servo_loop_iteration",
+        instructions: 1200,
+        stack_bytes: None,
     },
     Goal {
         key: "emk_step_damped",
-        instructions: 480,
-        stack_bytes: 256,
+        instructions: 692,
+        stack_bytes: Some(160),
     },
     Goal {
         key: "adaptive_step_damped",
-        instructions: 550,
-        stack_bytes: 256,
+        instructions: 840,
+        stack_bytes: Some(160),
     },
 ];
 

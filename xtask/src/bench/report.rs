@@ -44,7 +44,7 @@ pub struct GoalRow {
     pub instructions: u64,
     pub goal_instructions: u64,
     pub stack_bytes: u64,
-    pub goal_stack_bytes: u64,
+    pub goal_stack_bytes: Option<u64>,
     pub met: bool,
 }
 
@@ -344,7 +344,7 @@ pub fn build(
                 goal_instructions: g.instructions,
                 stack_bytes: s,
                 goal_stack_bytes: g.stack_bytes,
-                met: i <= g.instructions && s <= g.stack_bytes,
+                met: i <= g.instructions && g.stack_bytes.is_none_or(|goal| s <= goal),
             })
         })
         .collect();
