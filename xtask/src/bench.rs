@@ -23,7 +23,7 @@ use crate::emulator::Qemu;
 use crate::setup::{
     cargo, ensure_llvm_tools, ensure_qemu, ensure_thumb_target, output, root, run as sh, target_dir,
 };
-use catalog::{key_at_state, FUNCTIONS, MACHINES, STEP_KEYS};
+use catalog::{checked_keys, key_at_state, FUNCTIONS, MACHINES};
 use report::{Hidden, Host, HostRow, MachineRun, Profile};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -83,6 +83,15 @@ pub fn run(args: &[String]) -> Result<(), String> {
         } else {
             "NOT met (see BENCHMARKS.md)"
         }
+    );
+    let s = &report.supervision.goal;
+    println!(
+        "goal of issue 11 (M4F, observer + supervisor per quiet tick ≤ {} instructions, ≤ {} B of state): {} ({:?}, {:?} B)",
+        s.goal_instructions,
+        s.goal_state_bytes,
+        if s.met { "met" } else { "NOT met" },
+        s.ticks,
+        s.state_bytes
     );
     Ok(())
 }
@@ -287,8 +296,8 @@ fn analyse(g: &elf::CallGraph, size_a: &str) -> Hidden {
     h
 }
 
-/// No step reaches an f64 soft-float routine or a panic, and the detector works (it finds
-/// the firmware's own f64 reference).
+/// No step and no supervision tick ([`checked_keys`]) reaches an f64 soft-float routine or a
+/// panic, and the detector works (it finds the firmware's own f64 reference).
 fn check_hidden_costs(h: &Hidden) -> Result<(), String> {
     if h.soft_float_in_firmware.is_empty() {
         return Err(
@@ -297,7 +306,7 @@ fn check_hidden_costs(h: &Hidden) -> Result<(), String> {
                 .into(),
         );
     }
-    for key in STEP_KEYS {
+    for key in checked_keys() {
         let found = h
             .soft_float
             .get(key)
@@ -549,8 +558,15 @@ mod tests {
 00000701 00000008 T main
 ";
 
+    /// `dump` and [`NM`] with a `bx lr` for each supervision wrapper (checked like the steps).
     fn hidden(dump: &str) -> Hidden {
-        analyse(&elf::call_graph(dump, NM), ".text 100 0\n")
+        let (mut dump, mut nm) = (dump.to_string(), NM.to_string());
+        for (i, key) in catalog::SUPERVISION_KEYS.iter().enumerate() {
+            let address = 0x800 + 0x10 * i;
+            dump += &format!("\n{address:08x} <bench_{key}>:\n     {address:x}:      \tbx\tlr\n");
+            nm += &format!("{:08x} 00000002 T bench_{key}\n", address + 1);
+        }
+        analyse(&elf::call_graph(&dump, &nm), ".text 100 0\n")
     }
 
     #[test]

@@ -208,9 +208,10 @@ const fn g(
 }
 
 /// Every generator. BENCHMARKS.md's sections are the template's own (`bench-*`).
-pub const GENERATORS: [Generator; 16] = [
+pub const GENERATORS: [Generator; 17] = [
     g("bench-counts", Source::Bench, true, bench_section),
     g("bench-goals", Source::Bench, true, bench_section),
+    g("bench-supervision", Source::Bench, true, bench_section),
     g("bench-accuracy", Source::Bench, true, bench_section),
     g("bench-cycles", Source::Bench, true, bench_section),
     g("bench-servo-breakdown", Source::Bench, true, bench_section),

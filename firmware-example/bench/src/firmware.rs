@@ -26,13 +26,17 @@ use controller_core::model::kinematics::Kinematics;
 use controller_core::model::regressor::Regressor;
 use controller_core::model::trig::JointTrig;
 use controller_core::scalar::{SIN_COS_F32_MAX_ERROR, SIN_COS_F32_RANGE};
+use controller_core::supervision::{MomentumObserver, Reactions, Supervisor};
 use controller_core::{
     Adaptive, Controller, ControllerConfig, DesiredSample, ParameterVector, StepError, StepOutput,
 };
 use core::ffi::c_void;
 use core::hint::black_box;
+use cortex_m_bench::supervision::{
+    ObserverBench, ReactionBench, ReactionCase, SupervisorBench, SupervisorCase,
+};
 use cortex_m_bench::{
-    adaptive_estimate, paper_subtask, report_key, Controllers, PaperSubTask, StepKind, STATES,
+    adaptive_estimate, paper_subtask, report_key, BenchState, Controllers, PaperSubTask, StepKind, STATES,
 };
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
@@ -65,6 +69,15 @@ struct Ctx {
     step_out: [Result<StepOutput<f32>, StepError>; 4],
     servo: Option<servo::Servo>,
     servo_out: Option<servo::TickResult>,
+    /// The supervision cases, one field each (so that each wrapper is its own code).
+    supervisor_quiet: SupervisorBench<f32>,
+    supervisor_loaded: SupervisorBench<f32>,
+    supervisor_event: SupervisorBench<f32>,
+    supervisor_load: SupervisorBench<f32>,
+    observer: ObserverBench<f32>,
+    reflex: ReactionBench<f32>,
+    stop1: ReactionBench<f32>,
+    sensor_stop: ReactionBench<f32>,
 }
 
 /// # Safety
@@ -206,6 +219,93 @@ bench_fn!(
     }
 );
 
+bench_fn!(
+    /// One `Supervisor::tick` (observer + supervisor), armed, no event.
+    bench_supervisor_tick, |c| { c.supervisor_quiet.tick(); }
+);
+
+bench_fn!(
+    /// One `Supervisor::tick`, armed, no event, with a load taken into the observer's model.
+    bench_supervisor_tick_loaded, |c| { c.supervisor_loaded.tick(); }
+);
+
+bench_fn!(
+    /// The `Supervisor::tick` on which a detection fires and is classified.
+    bench_supervisor_tick_event, |c| { c.supervisor_event.tick(); }
+);
+
+bench_fn!(
+    /// The `Supervisor::tick` on which a detected load is fitted and taken into the model.
+    bench_supervisor_tick_load_taken_in, |c| { c.supervisor_load.tick(); }
+);
+
+bench_fn!(
+    /// One `MomentumObserver::update` on its own.
+    bench_momentum_observer, |c| { c.observer.update(); }
+);
+
+bench_fn!(
+    /// One `Reactions::tick`: the collision reflex, retracting.
+    bench_reaction_reflex, |c| { c.reflex.tick(); }
+);
+
+bench_fn!(
+    /// One `Reactions::tick`: Stop1, decelerating.
+    bench_reaction_stop1, |c| { c.stop1.tick(); }
+);
+
+bench_fn!(
+    /// One `Reactions::tick`: Stop1 without the θ₂ sensor, decelerating.
+    bench_reaction_sensor_stop, |c| { c.sensor_stop.tick(); }
+);
+
+/// The supervision cases: report key, entry point, and how its input is prepared at a state
+/// (the supervisor's on the tick slot of the state's index).
+type Prepare = fn(&mut Ctx, &BenchState, usize) -> Result<(), &'static str>;
+
+const SUPERVISION: [(&str, Bench, Prepare); 8] = [
+    ("supervisor_tick", bench_supervisor_tick, |c, s, i| {
+        c.supervisor_quiet = SupervisorBench::prepared(s, i as u32, SupervisorCase::Quiet)?;
+        Ok(())
+    }),
+    (
+        "supervisor_tick_loaded",
+        bench_supervisor_tick_loaded,
+        |c, s, i| {
+            c.supervisor_loaded = SupervisorBench::prepared(s, i as u32, SupervisorCase::QuietLoaded)?;
+            Ok(())
+        },
+    ),
+    ("supervisor_tick_event", bench_supervisor_tick_event, |c, s, i| {
+        c.supervisor_event = SupervisorBench::prepared(s, i as u32, SupervisorCase::Event)?;
+        Ok(())
+    }),
+    (
+        "supervisor_tick_load_taken_in",
+        bench_supervisor_tick_load_taken_in,
+        |c, s, i| {
+            c.supervisor_load = SupervisorBench::prepared(s, i as u32, SupervisorCase::LoadTakenIn)?;
+            Ok(())
+        },
+    ),
+    ("momentum_observer", bench_momentum_observer, |c, s, _| {
+        c.observer = ObserverBench::prepared(s)?;
+        Ok(())
+    }),
+    ("reaction_reflex", bench_reaction_reflex, |c, s, _| {
+        c.reflex = ReactionBench::prepared(s, ReactionCase::Reflex)?;
+        Ok(())
+    }),
+    ("reaction_stop1", bench_reaction_stop1, |c, s, _| {
+        c.stop1 = ReactionBench::prepared(s, ReactionCase::Stop1)?;
+        Ok(())
+    }),
+    ("reaction_sensor_stop", bench_reaction_sensor_stop, |c, s, _| {
+        c.sensor_stop = ReactionBench::prepared(s, ReactionCase::SensorStop)?;
+        Ok(())
+    }),
+];
+
 /// Measured functions: report key and entry point.
 const BENCHES: [(&str, Bench); 12] = [
     ("joint_trig", bench_joint_trig),
@@ -259,6 +359,8 @@ fn new_ctx() -> Option<Ctx> {
     let pinv = PseudoInverse::new(&kin, &thresholds);
     let eval = evaluate(&law, &null_space, &phi, &trig, &theta, &theta_dot, &desired);
     let pristine = Controllers::new().ok()?;
+    let supervisor = |case| SupervisorBench::prepared(s, 0, case).ok();
+    let reaction = |case| ReactionBench::prepared(s, case).ok();
     Some(Ctx {
         config,
         law,
@@ -283,6 +385,14 @@ fn new_ctx() -> Option<Ctx> {
         step_out: [Err(StepError::Numerical); 4],
         servo: None,
         servo_out: None,
+        supervisor_quiet: supervisor(SupervisorCase::Quiet)?,
+        supervisor_loaded: supervisor(SupervisorCase::QuietLoaded)?,
+        supervisor_event: supervisor(SupervisorCase::Event)?,
+        supervisor_load: supervisor(SupervisorCase::LoadTakenIn)?,
+        observer: ObserverBench::prepared(s).ok()?,
+        reflex: reaction(ReactionCase::Reflex)?,
+        stop1: reaction(ReactionCase::Stop1)?,
+        sensor_stop: reaction(ReactionCase::SensorStop)?,
     })
 }
 
@@ -365,6 +475,10 @@ fn run() -> Result<(), &'static str> {
         if !matches!(c.servo_out, Some(Ok(_))) {
             return Err("the measured servo tick did not run the controller");
         }
+        // Observer, supervisor and reactions (each prepared case is checked on a copy).
+        for (key, f, prepare) in SUPERVISION {
+            measure(&counter, &mut c, raw, (key, f), i, |c| prepare(c, s, i))?;
+        }
         // The f32 torques of the last run against the f64 controller at the same state.
         prepare(&mut c, i);
         for kind in StepKind::ALL {
@@ -401,6 +515,14 @@ fn run() -> Result<(), &'static str> {
         "ram controller {}",
         core::mem::size_of::<Controller<f32, Adaptive<f32>, PaperSubTask<f32>>>()
     );
+    // What the supervision carries from tick to tick, and the objects with their constants.
+    hprintln!("ram supervisor_state {}", Supervisor::<f32>::STATE_BYTES);
+    hprintln!("ram supervisor {}", core::mem::size_of::<Supervisor<f32>>());
+    hprintln!(
+        "ram momentum_observer {}",
+        core::mem::size_of::<MomentumObserver<f32>>()
+    );
+    hprintln!("ram reactions {}", core::mem::size_of::<Reactions<f32>>());
     hprintln!("end");
     Ok(())
 }

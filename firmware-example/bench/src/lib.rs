@@ -12,6 +12,8 @@ use controller_core::{
 };
 use nalgebra::Vector3;
 
+pub mod supervision;
+
 /// One joint state of the benchmark: θ, θ̇ and the time on the paper's circle.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BenchState {

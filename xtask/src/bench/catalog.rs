@@ -1,5 +1,6 @@
 //! What the bench measures: the machines, the functions (report key, firmware symbol, what
-//! it is), the steps the hidden-cost checks apply to, and issue 5's goals.
+//! it is), the steps and supervision ticks the hidden-cost checks apply to, and the goals of
+//! issue 5 (the step) and issue 11 (observer + supervisor).
 
 /// A QEMU machine the bench firmware runs on.
 pub struct Machine {
@@ -46,7 +47,7 @@ const fn f(key: &'static str, symbol: &'static str, what: &'static str) -> Funct
 }
 
 /// Every key must be in the JSON.
-pub const FUNCTIONS: [Function; 18] = [
+pub const FUNCTIONS: [Function; 26] = [
     f(
         "joint_trig",
         "bench_joint_trig",
@@ -138,6 +139,46 @@ pub const FUNCTIONS: [Function; 18] = [
         "bench_servo_loop_iteration",
         "`servo_loop_iteration` in the damping zone",
     ),
+    f(
+        "supervisor_tick",
+        "bench_supervisor_tick",
+        "observer + supervisor, one quiet tick (`Supervisor::tick`: armed, no event)",
+    ),
+    f(
+        "supervisor_tick_loaded",
+        "bench_supervisor_tick_loaded",
+        "the same with a detected load taken into the observer's model",
+    ),
+    f(
+        "supervisor_tick_event",
+        "bench_supervisor_tick_event",
+        "the tick a detection fires (a push on joint 3): debounce full, change classified",
+    ),
+    f(
+        "supervisor_tick_load_taken_in",
+        "bench_supervisor_tick_load_taken_in",
+        "the tick a detected load is fitted and taken into the model (p̂ re-seeded)",
+    ),
+    f(
+        "momentum_observer",
+        "bench_momentum_observer",
+        "the generalized-momentum observer alone (`MomentumObserver::update`)",
+    ),
+    f(
+        "reaction_reflex",
+        "bench_reaction_reflex",
+        "`Reactions::tick`, collision reflex retracting (G − Dθ̇ + κd)",
+    ),
+    f(
+        "reaction_stop1",
+        "bench_reaction_stop1",
+        "`Reactions::tick`, Stop1 decelerating (ramp, G + PD)",
+    ),
+    f(
+        "reaction_sensor_stop",
+        "bench_reaction_sensor_stop",
+        "`Reactions::tick`, Stop1 without the θ₂ sensor (its held angle's sin/cos recomputed)",
+    ),
 ];
 
 /// The step functions that must reach neither f64 soft-float code nor a panic.
@@ -147,6 +188,39 @@ pub const STEP_KEYS: [&str; 4] = [
     "adaptive_step",
     "adaptive_step_no_subtask",
 ];
+
+/// The supervision functions (issue 11), in report order; the hidden-cost checks apply to
+/// them as to the steps.
+pub const SUPERVISION_KEYS: [&str; 8] = [
+    "supervisor_tick",
+    "supervisor_tick_loaded",
+    "supervisor_tick_event",
+    "supervisor_tick_load_taken_in",
+    "momentum_observer",
+    "reaction_reflex",
+    "reaction_stop1",
+    "reaction_sensor_stop",
+];
+
+/// Every function that must reach neither f64 soft-float code nor a panic.
+pub fn checked_keys() -> impl Iterator<Item = &'static str> {
+    STEP_KEYS.into_iter().chain(SUPERVISION_KEYS)
+}
+
+/// Issue 11's goal (M4F): observer + supervisor per quiet tick, with or without a load in
+/// the model, and the state carried from tick to tick.
+pub const SUPERVISION_GOAL: SupervisionGoal = SupervisionGoal {
+    keys: ["supervisor_tick", "supervisor_tick_loaded"],
+    instructions: 200,
+    state_bytes: 64,
+};
+
+/// An instruction and state goal (M4F).
+pub struct SupervisionGoal {
+    pub keys: [&'static str; 2],
+    pub instructions: u64,
+    pub state_bytes: u64,
+}
 
 /// Issue 5's goals (M4F).
 pub const GOALS: [Goal; 4] = [

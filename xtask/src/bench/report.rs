@@ -2,7 +2,9 @@
 //! BENCHMARKS.md by the template and written as `cortex-m.json` (counts per machine) and
 //! `benchmark-tracker.json` (github-action-benchmark's `customSmallerIsBetter` format).
 
-use super::catalog::{self, FUNCTIONS, GOALS, MACHINES, REQUIRED_STATES, STEP_KEYS};
+use super::catalog::{
+    self, checked_keys, FUNCTIONS, GOALS, MACHINES, REQUIRED_STATES, SUPERVISION_GOAL, SUPERVISION_KEYS,
+};
 use super::cycles::{Estimate, Model, Part, MODEL};
 use super::protocol::{relative_error, Run};
 use serde::{Deserialize, Serialize, Serializer};
@@ -210,6 +212,32 @@ pub struct MachineName {
     pub name: String,
 }
 
+/// Issue 11's goal as measured: the quiet ticks against 200 instructions, the state
+/// against 64 B.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SupervisionGoalRow {
+    /// The keys the goal applies to, with their M4F maximum: (key, instructions).
+    pub ticks: Vec<(String, u64)>,
+    pub goal_instructions: u64,
+    pub state_bytes: Option<u64>,
+    pub goal_state_bytes: u64,
+    pub met: bool,
+}
+
+/// The supervision section (issue 11): the observer, supervisor and reaction rows of the
+/// counts table, the sizes the firmware printed, the goal.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Supervision {
+    pub rows: Vec<FunctionRow>,
+    /// `Supervisor::STATE_BYTES` in f32: what is carried from tick to tick.
+    pub state_bytes: Option<u64>,
+    /// `size_of::<Supervisor<f32>>()`: state and prepared constants.
+    pub supervisor_bytes: Option<u64>,
+    pub observer_bytes: Option<u64>,
+    pub reactions_bytes: Option<u64>,
+    pub goal: SupervisionGoalRow,
+}
+
 /// Everything BENCHMARKS.md and the generated README sections show.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Report {
@@ -229,6 +257,7 @@ pub struct Report {
     pub cycles: Vec<CycleRow>,
     pub servo: Option<ServoBreakdown>,
     pub servo_damped: Option<ServoBreakdown>,
+    pub supervision: Supervision,
     /// `firmware-example/bench/LEVERS.md`, verbatim.
     pub levers: String,
 }
@@ -294,7 +323,7 @@ pub fn build(
             .max_by_key(|(_, e)| e.cycles_flash)
             .map(|(s, e)| (*s, *e))
     };
-    let functions = FUNCTIONS
+    let functions: Vec<FunctionRow> = FUNCTIONS
         .iter()
         .map(|f| {
             let counts: Vec<Option<Count>> = runs
@@ -383,9 +412,7 @@ pub fn build(
         bss: get(".bss"),
     };
     let soft_float = SoftFloat {
-        clean: STEP_KEYS
-            .iter()
-            .all(|k| hidden.soft_float.get(*k).is_some_and(|v| v.is_empty())),
+        clean: checked_keys().all(|k| hidden.soft_float.get(k).is_some_and(|v| v.is_empty())),
         firmware_count: hidden.soft_float_in_firmware.len(),
         firmware_routines: hidden.soft_float_in_firmware.join(", "),
     };
@@ -438,6 +465,7 @@ pub fn build(
             })
         })
         .collect();
+    let supervision = supervision(&functions, first);
     Report {
         commit,
         machines: runs
@@ -461,7 +489,40 @@ pub fn build(
         cycles,
         servo: breakdown(profile, "servo_loop_iteration"),
         servo_damped: breakdown(profile, "servo_loop_iteration_damped"),
+        supervision,
         levers,
+    }
+}
+
+fn supervision(functions: &[FunctionRow], first: Option<&Run>) -> Supervision {
+    let ram = |k: &str| first.and_then(|r| r.ram.get(k).copied());
+    let rows: Vec<FunctionRow> = SUPERVISION_KEYS
+        .iter()
+        .filter_map(|k| functions.iter().find(|f| f.key == *k).cloned())
+        .collect();
+    let g = &SUPERVISION_GOAL;
+    let ticks: Vec<(String, u64)> = g
+        .keys
+        .iter()
+        .filter_map(|k| Some((k.to_string(), first?.max(k)?.0)))
+        .collect();
+    let state_bytes = ram("supervisor_state");
+    let met = ticks.len() == g.keys.len()
+        && ticks.iter().all(|(_, i)| *i <= g.instructions)
+        && state_bytes.is_some_and(|b| b <= g.state_bytes);
+    Supervision {
+        rows,
+        state_bytes,
+        supervisor_bytes: ram("supervisor"),
+        observer_bytes: ram("momentum_observer"),
+        reactions_bytes: ram("reactions"),
+        goal: SupervisionGoalRow {
+            ticks,
+            goal_instructions: g.instructions,
+            state_bytes,
+            goal_state_bytes: g.state_bytes,
+            met,
+        },
     }
 }
 
@@ -599,10 +660,33 @@ fn tracker_name(machine: &str, key: &str, what: &str) -> String {
     format!("{machine}/{key} {what}")
 }
 
-/// `benchmark-tracker.json`: every count (instructions and stack per machine) and the
-/// cycle estimate (M4, flash), smaller is better.
+/// The tracker's names of the supervision's sizes (`size_of` on the target, bytes).
+const TRACKER_SIZES: [(&str, &str); 4] = [
+    ("supervisor state", "supervisor_state"),
+    ("supervisor object", "supervisor"),
+    ("momentum observer object", "momentum_observer"),
+    ("reactions object", "reactions"),
+];
+
+/// `benchmark-tracker.json`: every count (instructions and stack per machine), the cycle
+/// estimate (M4, flash) and the supervision's sizes, smaller is better.
 pub fn tracker(report: &Report) -> Vec<TrackerEntry> {
     let mut out = Vec::new();
+    let s = &report.supervision;
+    for ((name, _), bytes) in TRACKER_SIZES.iter().zip([
+        s.state_bytes,
+        s.supervisor_bytes,
+        s.observer_bytes,
+        s.reactions_bytes,
+    ]) {
+        if let Some(b) = bytes {
+            out.push(TrackerEntry {
+                name: format!("cortex-m4f/{name}"),
+                unit: "bytes".into(),
+                value: b as f64,
+            });
+        }
+    }
     for f in &report.functions {
         for (m, c) in report.machines.iter().zip(&f.counts) {
             if let Some(c) = c {
@@ -677,6 +761,9 @@ pub fn check_tracker(text: &str) -> Result<(), String> {
         }
         need(tracker_name("stm32f405-estimate", f.key, "cycles"), "cycles")?;
     }
+    for (name, _) in TRACKER_SIZES {
+        need(format!("cortex-m4f/{name}"), "bytes")?;
+    }
     Ok(())
 }
 
@@ -729,6 +816,13 @@ mod tests {
                 name: tracker_name("stm32f405-estimate", f.key, "cycles"),
                 unit: "cycles".into(),
                 value: 300.0,
+            });
+        }
+        for (name, _) in TRACKER_SIZES {
+            entries.push(TrackerEntry {
+                name: format!("cortex-m4f/{name}"),
+                unit: "bytes".into(),
+                value: 64.0,
             });
         }
         let text = serde_json::to_string(&entries).unwrap();
