@@ -26,8 +26,8 @@
 //!
 //! # Cost
 //!
-//! p = Mθ̇ as a product (M is never formed), Cᵀθ̇ = ½∂(θ̇ᵀMθ̇)/∂θ in 13 flops, G, F_dθ̇, and the
-//! update: about 75 FPU operations, 12 B of state (p̂). The sines and cosines are the step's
+//! p = Mθ̇ from the differences of M's rows (M is never formed), Cᵀθ̇ = ½∂(θ̇ᵀMθ̇)/∂θ in 9
+//! flops, G, F_dθ̇, and the update: about 55 FPU operations, 12 B of state (p̂). The sines and cosines are the step's
 //! (`&JointTrig`), so the observer adds no trigonometry.
 
 use crate::error::ConfigError;
@@ -75,14 +75,12 @@ pub(crate) struct ObserverGains<T> {
     geometry: ArmGeometry<T>,
 }
 
-/// What the observer carries from one tick to the next (13 B in f32).
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[cfg_attr(feature = "defmt", derive(defmt::Format))]
-struct ObserverState<T> {
-    /// p̂ = p(0) + ∫(τ + Cᵀθ̇ − G − F_dθ̇ + r_o): the momentum the model predicts.
-    momentum_estimate: [T; 3],
-    /// `false` until the first update (which sets p̂ = p, so r_o starts at 0).
-    started: bool,
+/// p̂ before the first update: the next update starts the observer (p̂ = p, r_o = 0). ∞ and
+/// not a flag: p − ∞ makes the update's own finiteness check fail, so "not started" costs the
+/// per-tick update nothing, and ∞ == ∞ keeps the state comparable.
+#[inline(always)]
+pub(crate) fn not_started<T: Real>() -> [T; 3] {
+    [T::lit(f64::INFINITY); 3]
 }
 
 impl<T: Real> ObserverGains<T> {
@@ -98,20 +96,19 @@ impl<T: Real> ObserverGains<T> {
         })
     }
 
-    /// One tick of the observer (see [`MomentumObserver::update`]) on its state p̂ and
-    /// `started` (passed apart so that a caller can pack them with its own state).
+    /// One tick of the observer (see [`MomentumObserver::update`]) on its state p̂ (passed
+    /// apart so that a caller can pack it with its own state; [`not_started`] before the
+    /// first update).
     ///
     /// Written out in scalars (the formulas of `dynamics::inertia`, `gravity`, `friction` and
     /// `coriolis_transpose_times_velocity`; `tests/momentum_observer.rs` checks the result on
-    /// the simulated arm): M's six
-    /// distinct entries once, no products with structural zeros — the compiler may not fold
-    /// x·0 — and g applied in the sum: ≈ 60 FPU operations.
-    #[allow(clippy::too_many_arguments)]
+    /// the simulated arm): p = Mθ̇ from the differences of M's rows, no products with
+    /// structural zeros — the compiler may not fold x·0 — and g applied in the sum: ≈ 55 FPU
+    /// operations.
     #[inline(always)]
     pub(crate) fn update(
         &self,
         momentum_estimate: &mut [T; 3],
-        started: &mut bool,
         trig: &JointTrig<T>,
         velocity: &Vector3<T>,
         applied_torque: &Vector3<T>,
@@ -119,33 +116,18 @@ impl<T: Real> ObserverGains<T> {
     ) -> Vector3<T> {
         let [b1, b2, b3, p1, p2, p3, f1, f2, f3, a1, a2, a3]: [T; 12] = (*parameters).into();
         let (w1, w2, w3) = (velocity.x, velocity.y, velocity.z);
-        // p = M(θ)θ̇ with the corrected M (β₃ in M₁₃ and M₂₃).
+        let o12 = w1 + w2;
+        let o123 = o12 + w3;
+        // p = M(θ)θ̇ with the corrected M (β₃ in M₁₃ and M₂₃), kᵢ = pᵢ cos: row by row as
+        // p₃ = β₃ω₁₂₃ + k₃ω₁₂ + k₂ω₁, p₂ − p₃ = (β₂ − β₃)ω₁₂ + k₁ω₁ + k₃ω₁₂₃,
+        // p₁ − p₂ = (β₁ − β₂)ω₁ + k₁ω₁₂ + k₂ω₁₂₃ (14 operations instead of 23).
         let k1 = p1 * trig.c2;
         let k2 = p2 * trig.c23;
         let k3 = p3 * trig.c3;
-        let k12 = k1 + k2;
-        let k33 = k3 + k3;
-        let m12 = b2 + k12 + k33;
-        let m11 = m12 + (b1 - b2) + k12;
-        let m13 = b3 + k2 + k3;
-        let m22 = b2 + k33;
-        let m23 = b3 + k3;
-        let momentum = [
-            m11 * w1 + m12 * w2 + m13 * w3,
-            m12 * w1 + m22 * w2 + m23 * w3,
-            m13 * w1 + m23 * w2 + b3 * w3,
-        ];
-        let p_hat = if *started { *momentum_estimate } else { momentum };
-        let [g1, g2, g3] = self.gain;
-        let [e1, e2, e3] = [
-            momentum[0] - p_hat[0],
-            momentum[1] - p_hat[1],
-            momentum[2] - p_hat[2],
-        ];
-        let residual = [g1 * e1, g2 * e2, g3 * e3];
+        let m3 = b3 * o123 + k3 * o12 + k2 * w1;
+        let m2 = m3 + (b2 - b3) * o12 + k1 * w1 + k3 * o123;
+        let m1 = m2 + (b1 - b2) * w1 + k1 * o12 + k2 * o123;
         // Cᵀθ̇ = −(0, p₁s₂ω₁ω₁₂ + p₂s₂₃ω₁ω₁₂₃, p₂s₂₃ω₁ω₁₂₃ + p₃s₃ω₁₂ω₁₂₃).
-        let o12 = w1 + w2;
-        let o123 = o12 + w3;
         let t2 = p2 * trig.s23 * (w1 * o123);
         let ct2 = p1 * trig.s2 * (w1 * o12) + t2;
         let ct3 = t2 + p3 * trig.s3 * (o12 * o123);
@@ -154,26 +136,38 @@ impl<T: Real> ObserverGains<T> {
         let h2 = a2 * trig.c12 + h3;
         let h1 = a1 * trig.c1 + h2;
         let g = self.geometry.gravity;
+        // τ + Cᵀθ̇ − G − F_dθ̇: the momentum's rate without the external torque.
+        let u1 = applied_torque.x - g * h1 - f1 * w1;
+        let u2 = applied_torque.y - ct2 - g * h2 - f2 * w2;
+        let u3 = applied_torque.z - ct3 - g * h3 - f3 * w3;
+        let [q1, q2, q3] = *momentum_estimate;
+        let [g1, g2, g3] = self.gain;
+        let residual = [g1 * (m1 - q1), g2 * (m2 - q2), g3 * (m3 - q3)];
         let t = self.sample_period;
-        let rate = [
-            applied_torque.x - g * h1 - f1 * w1 + residual[0],
-            applied_torque.y - ct2 - g * h2 - f2 * w2 + residual[1],
-            applied_torque.z - ct3 - g * h3 - f3 * w3 + residual[2],
-        ];
         let next = [
-            p_hat[0] + t * rate[0],
-            p_hat[1] + t * rate[1],
-            p_hat[2] + t * rate[2],
+            q1 + t * (u1 + residual[0]),
+            q2 + t * (u2 + residual[1]),
+            q3 + t * (u3 + residual[2]),
         ];
         if all_finite(next) {
             *momentum_estimate = next;
-            *started = true;
             Vector3::from(residual)
         } else {
-            *started = false;
-            Vector3::zeros()
+            start(momentum_estimate, [m1, m2, m3], [u1, u2, u3], t)
         }
     }
+}
+
+/// The first update, or one after a non-finite value: p̂ = p now, so r_o = 0, and p̂ moves on
+/// by T·(τ + Cᵀθ̇ − G − F_dθ̇); if that is not finite either (a bad input), not started.
+#[cold]
+#[inline(never)]
+fn start<T: Real>(momentum_estimate: &mut [T; 3], momentum: [T; 3], rate: [T; 3], t: T) -> Vector3<T> {
+    let [m1, m2, m3] = momentum;
+    let [u1, u2, u3] = rate;
+    let next = [m1 + t * u1, m2 + t * u2, m3 + t * u3];
+    *momentum_estimate = if all_finite(next) { next } else { not_started() };
+    Vector3::zeros()
 }
 
 impl<T: Real> ObserverGains<T> {
@@ -201,7 +195,9 @@ impl<T: Real> ObserverGains<T> {
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct MomentumObserver<T: Real> {
     gains: ObserverGains<T>,
-    state: ObserverState<T>,
+    /// p̂ = p(0) + ∫(τ + Cᵀθ̇ − G − F_dθ̇ + r_o): the momentum the model predicts (12 B in f32);
+    /// [`not_started`] until the first update.
+    momentum_estimate: [T; 3],
 }
 
 impl<T: Real> MomentumObserver<T> {
@@ -209,17 +205,14 @@ impl<T: Real> MomentumObserver<T> {
     pub fn new(config: &ObserverConfig<T>, geometry: ArmGeometry<T>) -> Result<Self, ConfigError> {
         Ok(Self {
             gains: ObserverGains::new(config, geometry)?,
-            state: ObserverState {
-                momentum_estimate: [T::zero(); 3],
-                started: false,
-            },
+            momentum_estimate: not_started(),
         })
     }
 
     /// Forgets the history: the next update starts again from r_o = 0 (after a stop, or after
     /// a jump in the parameters handed in, which would otherwise show as a residual).
     pub fn restart(&mut self) {
-        self.state.started = false;
+        self.momentum_estimate = not_started();
     }
 
     /// The residual r_o,k ≈ τ_ext (N·m) at sample k, from the step's trigonometry at θ_k, the
@@ -236,10 +229,8 @@ impl<T: Real> MomentumObserver<T> {
         applied_torque: &Vector3<T>,
         parameters: &ParameterVector<T>,
     ) -> Vector3<T> {
-        let state = &mut self.state;
         self.gains.update(
-            &mut state.momentum_estimate,
-            &mut state.started,
+            &mut self.momentum_estimate,
             trig,
             velocity,
             applied_torque,

@@ -42,7 +42,7 @@
 use super::classify::{Classifier, Evidence};
 use super::config::SupervisorConfig;
 use super::event::{Event, EventKind, SensorFault};
-use super::observer::ObserverGains;
+use super::observer::{not_started, ObserverGains};
 use crate::error::ConfigError;
 use crate::joint::Joint;
 use crate::model::kinematics::Kinematics;
@@ -91,7 +91,7 @@ struct Prepared<T> {
     threshold: [T; 3],
     debounce: u8,
     arming_ticks: u32,
-    settle_ticks: u16,
+    settle_ticks: u32,
     /// Centre and half-width of each joint's angle range: inside ⇔ |θ − centre| ≤ half.
     limit_centre: [T; 3],
     limit_half: [T; 3],
@@ -118,14 +118,15 @@ struct State<T> {
     baseline: [T; 3],
     /// Ticks since the start (saturating).
     ticks: u32,
+    /// Ticks until residual events are armed: the arming time at the start, a load change's
+    /// settle time after one (one countdown, so an armed tick checks one word).
+    hold: u32,
     /// The load taken into the model (a point mass at the tip), kg.
     load: T,
     /// Visits (every fourth tick) each joint's reading has repeated (saturating).
     frozen: [u16; 3],
-    /// Ticks left in a load change's settle time.
-    settle: u16,
     /// Flags: frozen (bits 0–2), joint limit (3–5) and over-speed (6–8) reported per joint;
-    /// the residual latch (9); the observer started (10); a load taken in (11).
+    /// the residual latch (9); a load taken in (11).
     flags: u16,
     /// 8-bit fingerprint of each joint's (θ, θ̇) at its last visit (a live reading repeats
     /// one by chance once in 256 visits, three times running once in 1.7·10⁷).
@@ -138,16 +139,16 @@ struct State<T> {
 }
 
 impl<T: Real> State<T> {
-    /// The state before the first tick.
-    fn initial() -> Self {
+    /// The state before the first tick, armed after `arming_ticks`.
+    fn initial(arming_ticks: u32) -> Self {
         Self {
-            momentum_estimate: [T::zero(); 3],
+            momentum_estimate: not_started(),
             filtered: [T::zero(); 3],
             baseline: [T::zero(); 3],
             ticks: 0,
+            hold: arming_ticks,
             load: T::zero(),
             frozen: [0; 3],
-            settle: 0,
             flags: 0,
             fingerprint: [0; 3],
             residual_count: 0,
@@ -178,8 +179,8 @@ fn ticks_of<T: Real>(seconds: T, t: T, max: u32) -> u32 {
 
 /// The residual latch in `State::flags`.
 const RESIDUAL_LATCH: u16 = 1 << 9;
-/// The observer has started.
-const OBSERVER_STARTED: u16 = 1 << 10;
+/// A load change's settle time is running (`State::hold` counts it down).
+const SETTLING: u16 = 1 << 10;
 /// A load is in the model.
 const LOADED: u16 = 1 << 11;
 
@@ -265,7 +266,7 @@ impl<T: Real> Supervisor<T> {
                 threshold: r.threshold,
                 debounce: r.debounce_ticks,
                 arming_ticks: ticks_of(r.arming_time, t, u32::MAX),
-                settle_ticks: ticks_of(r.load_settle_time, t, u32::from(u16::MAX - 1)).max(1) as u16,
+                settle_ticks: ticks_of(r.load_settle_time, t, u32::MAX).max(1),
                 limit_centre: Joint::ALL.map(|j| half * (j.of_array(&l.lower) + j.of_array(&l.upper))),
                 limit_half: Joint::ALL.map(|j| half * (j.of_array(&l.upper) - j.of_array(&l.lower))),
                 max_speed: l.max_speed,
@@ -284,14 +285,14 @@ impl<T: Real> Supervisor<T> {
                 load_model: r.load_model,
                 unit_load: unit_tip_load(&config.geometry),
             },
-            state: State::initial(),
+            state: State::initial(ticks_of(r.arming_time, t, u32::MAX)),
         })
     }
 
     /// Starts over: the observer, filters, counters and reported events are cleared and the
     /// arming time runs again (after a stop, before the arm moves again).
     pub fn restart(&mut self) {
-        self.state = State::initial();
+        self.state = State::initial(self.prepared.arming_ticks);
     }
 
     /// The filtered residual r_f ≈ τ_ext plus the model's error, N·m (after the last tick).
@@ -318,12 +319,16 @@ impl<T: Real> Supervisor<T> {
         let p = &self.prepared;
         let s = &mut self.state;
         let k = s.ticks;
-        if s.settle == 1 {
-            take_in_load(p, s, input);
+        let hold = s.hold;
+        let settling = s.flags & SETTLING != 0;
+        if hold != 0 {
+            if hold == 1 && settling {
+                take_in_load(p, s, input);
+            }
+            s.hold = hold - 1;
         }
+        let armed = hold == 0;
         let raw = observe(p, s, input);
-        let settling = s.settle > 0;
-        let armed = k >= p.arming_ticks && !settling;
 
         let [f1, f2, f3] = s.filtered;
         let a = p.filter_gain;
@@ -386,7 +391,6 @@ impl<T: Real> Supervisor<T> {
             None
         };
 
-        s.settle = s.settle.saturating_sub(1);
         s.ticks = k.saturating_add(1);
         TickOutput { change, armed, event }
     }
@@ -395,12 +399,10 @@ impl<T: Real> Supervisor<T> {
 /// The observer's residual with the model handed in, plus the load taken in (if any).
 #[inline(always)]
 fn observe<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_, T>) -> Vector3<T> {
-    let mut started = s.flags & OBSERVER_STARTED != 0;
-    let raw = if s.flags & LOADED != 0 {
+    if s.flags & LOADED != 0 {
         let loaded = input.parameters + p.unit_load * s.load;
         p.observer.update(
             &mut s.momentum_estimate,
-            &mut started,
             input.trig,
             input.velocity,
             input.applied_torque,
@@ -409,19 +411,12 @@ fn observe<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_, T>)
     } else {
         p.observer.update(
             &mut s.momentum_estimate,
-            &mut started,
             input.trig,
             input.velocity,
             input.applied_torque,
             input.parameters,
         )
-    };
-    s.flags = if started {
-        s.flags | OBSERVER_STARTED
-    } else {
-        s.flags & !OBSERVER_STARTED
-    };
-    raw
+    }
 }
 
 /// The event (if any) of a tick on which a detection fired or a visited joint's limit or
@@ -476,7 +471,8 @@ fn events<T: Real>(
     if kind == EventKind::LoadChange {
         // Not judged again within the settle time, so reported every time.
         s.residual_count = 0;
-        s.settle = p.settle_ticks.saturating_add(1);
+        s.hold = p.settle_ticks;
+        s.flags |= SETTLING;
         return Some(Event { kind, joint, tick: k });
     }
     if s.flags & RESIDUAL_LATCH != 0 {
@@ -500,6 +496,7 @@ fn events<T: Real>(
 #[cold]
 #[inline(never)]
 fn take_in_load<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_, T>) {
+    s.flags &= !SETTLING;
     let filtered = Vector3::from(s.filtered);
     let baseline = Vector3::from(s.baseline);
     let g = p.classifier.geometry.gravity;
@@ -530,6 +527,5 @@ fn take_in_load<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_
         &model,
         &baseline,
     );
-    s.flags |= OBSERVER_STARTED;
     s.filtered = s.baseline;
 }

@@ -149,15 +149,15 @@ pub struct SupervisorBench<T: Real> {
     pub supervisor: Supervisor<T>,
     /// The measured tick's reading.
     pub arm: HeldArm<T>,
-    /// What the measured tick returned.
-    pub output: Option<TickOutput<T>>,
+    /// What the measured tick returned (written in place, as a caller that keeps it would).
+    pub output: TickOutput<T>,
 }
 
 impl<T: Real> SupervisorBench<T> {
     /// The measured call: one `Supervisor::tick`.
     #[inline(always)]
     pub fn tick(&mut self) {
-        self.output = Some(self.supervisor.tick(&self.arm.input()));
+        self.output = self.supervisor.tick(&self.arm.input());
     }
 
     /// A supervisor at `state` whose next tick is `case`, on a tick ≡ `slot` (mod 4) — the
@@ -168,7 +168,7 @@ impl<T: Real> SupervisorBench<T> {
         let b = Self::unchecked(state, slot, case)?;
         let mut probe = b;
         probe.tick();
-        let out = probe.output.ok_or("no output")?;
+        let out = probe.output;
         let fine = match case {
             SupervisorCase::Quiet | SupervisorCase::QuietLoaded => out.armed && out.event.is_none(),
             SupervisorCase::Event => out.event.is_some(),
@@ -231,7 +231,11 @@ impl<T: Real> SupervisorBench<T> {
             supervisor: Supervisor::new(&supervisor_config())
                 .map_err(|_| "supervisor configuration refused")?,
             arm: HeldArm::new(state),
-            output: None,
+            output: TickOutput {
+                change: [T::zero(); 3],
+                armed: false,
+                event: None,
+            },
         })
     }
 
@@ -395,12 +399,12 @@ mod tests {
             let mut quiet = SupervisorBench::<T>::prepared(state, slot, SupervisorCase::Quiet).unwrap();
             assert_eq!(quiet.next_tick() % 4, slot);
             quiet.tick();
-            let out = quiet.output.unwrap();
+            let out = quiet.output;
             assert!(out.armed && out.event.is_none(), "state {i}: {out:?}");
 
             let mut event = SupervisorBench::<T>::prepared(state, slot, SupervisorCase::Event).unwrap();
             event.tick();
-            let e = event.output.unwrap().event.expect("the event tick fires");
+            let e = event.output.event.expect("the event tick fires");
             assert_eq!((e.joint, e.tick % 4), (Joint::Third, slot), "state {i}: {e}");
             assert!(
                 matches!(
@@ -422,7 +426,7 @@ mod tests {
             assert_eq!(loaded.next_tick() % 4, slot);
             assert!(loaded.supervisor.load() > T::zero());
             loaded.tick();
-            let out = loaded.output.unwrap();
+            let out = loaded.output;
             assert!(out.armed && out.event.is_none(), "state {i}: {out:?}");
         }
     }
