@@ -28,6 +28,9 @@ pub trait Real: RealField + Copy + PartialOrd {
     /// |self| > limit, or self is NaN; `limit` ≥ 0 (f32: one integer compare on the bits, as in
     /// `clip`).
     fn beyond(self, limit: Self) -> bool;
+    /// A word whose top bit is set exactly when `self.beyond(limit)`: several OR'd together
+    /// and tested once decide "any beyond" (f32: `limit`'s bits minus |self|'s, no compare).
+    fn beyond_bit(self, limit: Self) -> u32;
     /// 32 bits that change whenever the value's bits change (f32: its bits; f64: the xor of
     /// its halves): compares readings bit for bit without storing them (frozen-sensor check).
     fn fingerprint(self) -> u32;
@@ -72,6 +75,10 @@ impl Real for f64 {
     fn beyond(self, limit: f64) -> bool {
         let within = self.abs() <= limit;
         !within
+    }
+    #[inline(always)]
+    fn beyond_bit(self, limit: f64) -> u32 {
+        u32::from(self.beyond(limit)) << 31
     }
     #[inline(always)]
     fn fingerprint(self) -> u32 {
@@ -120,6 +127,12 @@ impl Real for f32 {
     #[inline(always)]
     fn beyond(self, limit: f32) -> bool {
         self.to_bits() & 0x7fff_ffff > limit.to_bits()
+    }
+    /// Both magnitudes are below 2³¹ as bits, so the difference is negative (top bit set)
+    /// exactly when |self|'s bits exceed the limit's, as in [`Real::beyond`].
+    #[inline(always)]
+    fn beyond_bit(self, limit: f32) -> u32 {
+        limit.to_bits().wrapping_sub(self.to_bits() & 0x7fff_ffff)
     }
     #[inline(always)]
     fn fingerprint(self) -> u32 {
@@ -192,6 +205,41 @@ mod tests {
             assert!(!all_finite([1.0, bad, 2.0]));
         }
         assert!(!all_finite([f64::INFINITY, f64::NEG_INFINITY]));
+    }
+
+    #[test]
+    fn beyond_bit_is_beyond_in_the_top_bit() {
+        let values = [
+            0.0f32,
+            -0.0,
+            f32::MIN_POSITIVE,
+            1e-45,
+            0.2,
+            -0.2,
+            0.200_000_02,
+            -0.199_999_99,
+            1.0,
+            -7.5,
+            3.0e38,
+            f32::MAX,
+            -f32::MAX,
+            f32::INFINITY,
+            f32::NEG_INFINITY,
+            f32::NAN,
+            -f32::NAN,
+        ];
+        for limit in [0.0f32, 1e-45, 0.2, 1.0, 1e30, f32::MAX] {
+            for v in values {
+                assert_eq!(
+                    v.beyond_bit(limit) >> 31 == 1,
+                    v.beyond(limit),
+                    "{v} against {limit}"
+                );
+                let (w, l) = (f64::from(v), f64::from(limit));
+                assert_eq!(w.beyond_bit(l) >> 31 == 1, w.beyond(l), "{w} against {l}");
+            }
+        }
+        assert!(0.3f32.beyond(0.2) && !0.2f32.beyond(0.2) && f32::NAN.beyond(f32::MAX));
     }
 
     #[test]

@@ -338,55 +338,26 @@ impl<T: Real> Supervisor<T> {
             f3 + (raw.z - f3) * a,
         );
         s.filtered = [f1, f2, f3];
-        let slot = (k & 3) as usize;
-        let [mut b1, mut b2, mut b3] = s.baseline;
-        if !settling {
-            let g = p.baseline_gain;
-            match slot {
-                0 => b1 += (f1 - b1) * g,
-                1 => b2 += (f2 - b2) * g,
-                2 => b3 += (f3 - b3) * g,
-                _ => {}
-            }
-            s.baseline = [b1, b2, b3];
-        }
+        // This tick's joint: its baseline, angle and speed limits, frozen reading; one copy
+        // of the visit per joint, so that every index in it is a constant.
+        let slot = k & 3;
+        let pending = match slot {
+            0 => visit::<T, 0>(p, s, input, k, settling),
+            1 => visit::<T, 1>(p, s, input, k, settling),
+            2 => visit::<T, 2>(p, s, input, k, settling),
+            _ => false,
+        };
+        let [b1, b2, b3] = s.baseline;
         let change = [f1 - b1, f2 - b2, f3 - b3];
         let [t1, t2, t3] = p.threshold;
         let [d1, d2, d3] = change;
-        let over = d1.beyond(t1) | d2.beyond(t2) | d3.beyond(t3);
+        let over = (d1.beyond_bit(t1) | d2.beyond_bit(t2) | d3.beyond_bit(t3)) >> 31 != 0;
         let before = s.residual_count;
         s.residual_count = leaky(before, armed & over, p.debounce);
         let residual_fired = s.residual_count == p.debounce && before < p.debounce;
-
-        // This tick's joint: angle and speed limits, frozen reading.
-        let visited = Joint::from_index(slot);
-        let mut pending = false;
-        let mut outside = false;
-        if let Some(joint) = visited {
-            let angle = joint.of(input.position);
-            let speed = joint.of(input.velocity);
-            outside = (angle - joint.of_array(&p.limit_centre)).beyond(joint.of_array(&p.limit_half));
-            let violated = outside | speed.beyond(joint.of_array(&p.max_speed));
-            if let (Some(count), Some(last), Some(frozen)) = (
-                s.limit_count.get_mut(slot),
-                s.fingerprint.get_mut(slot),
-                s.frozen.get_mut(slot),
-            ) {
-                *count = leaky(*count, violated, p.limit_debounce);
-                if p.frozen_visits != u16::MAX {
-                    let fp = reading_fingerprint(angle, speed);
-                    *frozen = if k >= 4 && fp == *last {
-                        frozen.saturating_add(1)
-                    } else {
-                        0
-                    };
-                    *last = fp;
-                }
-                pending = *count == p.limit_debounce || *frozen >= p.frozen_visits;
-            }
-        }
         let event = if residual_fired || pending {
-            events(p, s, input, &change, visited, outside, residual_fired)
+            let visited = Joint::from_index(slot as usize);
+            events(p, s, input, &change, visited, residual_fired)
         } else {
             None
         };
@@ -394,6 +365,75 @@ impl<T: Real> Supervisor<T> {
         s.ticks = k.saturating_add(1);
         TickOutput { change, armed, event }
     }
+}
+
+/// Component `J` (a constant: no index computation, no bounds check).
+#[inline(always)]
+fn at<V: Copy, const J: usize>(v: &[V; 3]) -> V {
+    let [a, b, c] = *v;
+    match J {
+        0 => a,
+        1 => b,
+        _ => c,
+    }
+}
+
+/// Component `J`, to write.
+#[inline(always)]
+fn at_mut<V, const J: usize>(v: &mut [V; 3]) -> &mut V {
+    let [a, b, c] = v;
+    match J {
+        0 => a,
+        1 => b,
+        _ => c,
+    }
+}
+
+/// Component `J` of a vector.
+#[inline(always)]
+fn at_vector<T: Real, const J: usize>(v: &Vector3<T>) -> T {
+    match J {
+        0 => v.x,
+        1 => v.y,
+        _ => v.z,
+    }
+}
+
+/// The visit of joint `J` (tick slot `J`): its baseline moves towards the filtered residual
+/// (not while a load settles), its angle and speed are checked against the limits and its
+/// reading against the last visit's. Returns whether an event may be due.
+#[inline(always)]
+fn visit<T: Real, const J: usize>(
+    p: &Prepared<T>,
+    s: &mut State<T>,
+    input: &TickInput<'_, T>,
+    k: u32,
+    settling: bool,
+) -> bool {
+    if !settling {
+        let f = at::<T, J>(&s.filtered);
+        let b = at_mut::<T, J>(&mut s.baseline);
+        *b += (f - *b) * p.baseline_gain;
+    }
+    let angle = at_vector::<T, J>(input.position);
+    let speed = at_vector::<T, J>(input.velocity);
+    let outside = (angle - at::<T, J>(&p.limit_centre)).beyond_bit(at::<T, J>(&p.limit_half));
+    let violated = (outside | speed.beyond_bit(at::<T, J>(&p.max_speed))) >> 31 != 0;
+    let count = at_mut::<u8, J>(&mut s.limit_count);
+    *count = leaky(*count, violated, p.limit_debounce);
+    let limit_due = *count == p.limit_debounce;
+    let frozen = at_mut::<u16, J>(&mut s.frozen);
+    if p.frozen_visits != u16::MAX {
+        let fp = reading_fingerprint(angle, speed);
+        let last = at_mut::<u8, J>(&mut s.fingerprint);
+        *frozen = if k >= 4 && fp == *last {
+            frozen.saturating_add(1)
+        } else {
+            0
+        };
+        *last = fp;
+    }
+    limit_due || *frozen >= p.frozen_visits
 }
 
 /// The observer's residual with the model handed in, plus the load taken in (if any).
@@ -430,7 +470,6 @@ fn events<T: Real>(
     input: &TickInput<'_, T>,
     change: &[T; 3],
     visited: Option<Joint>,
-    outside: bool,
     residual_fired: bool,
 ) -> Option<Event> {
     let k = s.ticks;
@@ -447,6 +486,9 @@ fn events<T: Real>(
             });
         }
         if limit == p.limit_debounce {
+            // Which limit: the angle's is checked again here, off the per-tick path.
+            let outside = (joint.of(input.position) - joint.of_array(&p.limit_centre))
+                .beyond(joint.of_array(&p.limit_half));
             let (kind, bit) = if outside {
                 (EventKind::JointLimit, limit_bit(joint))
             } else {
