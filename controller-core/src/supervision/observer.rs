@@ -149,7 +149,12 @@ impl<T: Real> ObserverGains<T> {
             q2 + t * (u2 + residual[1]),
             q3 + t * (u3 + residual[2]),
         ];
-        if all_finite(next) {
+        // Σ − Σ is 0 exactly when the sum is finite: one test for all three (NaN and ∞
+        // propagate; three finite values whose sum overflows restart the observer too).
+        let sum = next[0] + next[1] + next[2];
+        #[allow(clippy::eq_op)] // x − x is the test: 0 for finite x, NaN for NaN and ±∞.
+        let finite = sum - sum == T::zero();
+        if finite {
             *momentum_estimate = next;
             Vector3::from(residual)
         } else {

@@ -315,6 +315,7 @@ impl<T: Real> Supervisor<T> {
     /// The residual is filtered and judged on every joint every tick; the slow baseline, the
     /// angle and speed limits and the frozen check visit one joint per tick in four slots
     /// (joints 1, 2, 3, none), so their debounce counts visits of 4 ticks.
+    #[inline(always)]
     pub fn tick(&mut self, input: &TickInput<'_, T>) -> TickOutput<T> {
         let p = &self.prepared;
         let s = &mut self.state;
@@ -355,15 +356,17 @@ impl<T: Real> Supervisor<T> {
         let before = s.residual_count;
         s.residual_count = leaky(before, armed & over, p.debounce);
         let residual_fired = s.residual_count == p.debounce && before < p.debounce;
-        let event = if residual_fired || pending {
-            let visited = Joint::from_index(slot as usize);
-            events(p, s, input, &change, visited, residual_fired)
-        } else {
-            None
+        let mut out = TickOutput {
+            change,
+            armed,
+            event: None,
         };
-
+        if residual_fired || pending {
+            let visited = Joint::from_index(slot as usize);
+            out.event = events(p, s, input, &out.change, visited, residual_fired);
+        }
         s.ticks = k.saturating_add(1);
-        TickOutput { change, armed, event }
+        out
     }
 }
 
@@ -419,21 +422,28 @@ fn visit<T: Real, const J: usize>(
     let speed = at_vector::<T, J>(input.velocity);
     let outside = (angle - at::<T, J>(&p.limit_centre)).beyond_bit(at::<T, J>(&p.limit_half));
     let violated = (outside | speed.beyond_bit(at::<T, J>(&p.max_speed))) >> 31 != 0;
+    // An event can only be due on a visit that counts up (a violation, a repeat).
     let count = at_mut::<u8, J>(&mut s.limit_count);
-    *count = leaky(*count, violated, p.limit_debounce);
-    let limit_due = *count == p.limit_debounce;
-    let frozen = at_mut::<u16, J>(&mut s.frozen);
+    let mut due = false;
+    if violated {
+        *count = leaky(*count, true, p.limit_debounce);
+        due = *count == p.limit_debounce;
+    } else {
+        *count = count.saturating_sub(1);
+    }
     if p.frozen_visits != u16::MAX {
         let fp = reading_fingerprint(angle, speed);
         let last = at_mut::<u8, J>(&mut s.fingerprint);
-        *frozen = if k >= 4 && fp == *last {
-            frozen.saturating_add(1)
+        let frozen = at_mut::<u16, J>(&mut s.frozen);
+        if k >= 4 && fp == *last {
+            *frozen = frozen.saturating_add(1);
+            due |= *frozen >= p.frozen_visits;
         } else {
-            0
-        };
+            *frozen = 0;
+        }
         *last = fp;
     }
-    limit_due || *frozen >= p.frozen_visits
+    due
 }
 
 /// The observer's residual with the model handed in, plus the load taken in (if any).
