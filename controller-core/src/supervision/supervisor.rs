@@ -324,12 +324,32 @@ impl<T: Real> Supervisor<T> {
         let settling = s.flags & SETTLING != 0;
         if hold != 0 {
             if hold == 1 && settling {
-                take_in_load(p, s, input);
+                take_in_load(p, s, input.trig, input.velocity, input.parameters);
             }
             s.hold = hold - 1;
         }
         let armed = hold == 0;
-        let raw = observe(p, s, input);
+        // One copy of the rest per model (with a load taken in or not): no merge of the two
+        // observer updates in the middle of the tick.
+        if s.flags & LOADED != 0 {
+            self.judge::<true>(input, k, armed, settling)
+        } else {
+            self.judge::<false>(input, k, armed, settling)
+        }
+    }
+
+    /// The tick after the countdown: observer, filter, the slot's visit, the residual test.
+    #[inline(always)]
+    fn judge<const LOADED_MODEL: bool>(
+        &mut self,
+        input: &TickInput<'_, T>,
+        k: u32,
+        armed: bool,
+        settling: bool,
+    ) -> TickOutput<T> {
+        let p = &self.prepared;
+        let s = &mut self.state;
+        let raw = observe::<T, LOADED_MODEL>(p, s, input);
 
         let [f1, f2, f3] = s.filtered;
         let a = p.filter_gain;
@@ -363,7 +383,12 @@ impl<T: Real> Supervisor<T> {
         };
         if residual_fired || pending {
             let visited = Joint::from_index(slot as usize);
-            out.event = events(p, s, input, &out.change, visited, residual_fired);
+            let seen = Seen {
+                trig: input.trig,
+                position: input.position,
+                applied_torque: input.applied_torque,
+            };
+            out.event = events(p, s, seen, &out.change, visited, residual_fired);
         }
         s.ticks = k.saturating_add(1);
         out
@@ -448,8 +473,12 @@ fn visit<T: Real, const J: usize>(
 
 /// The observer's residual with the model handed in, plus the load taken in (if any).
 #[inline(always)]
-fn observe<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_, T>) -> Vector3<T> {
-    if s.flags & LOADED != 0 {
+fn observe<T: Real, const LOADED_MODEL: bool>(
+    p: &Prepared<T>,
+    s: &mut State<T>,
+    input: &TickInput<'_, T>,
+) -> Vector3<T> {
+    if LOADED_MODEL {
         let loaded = input.parameters + p.unit_load * s.load;
         p.observer.update(
             &mut s.momentum_estimate,
@@ -469,6 +498,15 @@ fn observe<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_, T>)
     }
 }
 
+/// What the event path reads of the tick's input (passed by value: the inlined tick keeps
+/// its input in registers, not as a `TickInput` in memory for this call).
+#[derive(Clone, Copy)]
+struct Seen<'a, T: Real> {
+    trig: &'a JointTrig<T>,
+    position: &'a Vector3<T>,
+    applied_torque: &'a Vector3<T>,
+}
+
 /// The event (if any) of a tick on which a detection fired or a visited joint's limit or
 /// frozen count is full. At most one per tick; one that waits is reported on a later tick
 /// (its condition holds until then: counters saturate, the frozen count keeps counting).
@@ -477,7 +515,7 @@ fn observe<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_, T>)
 fn events<T: Real>(
     p: &Prepared<T>,
     s: &mut State<T>,
-    input: &TickInput<'_, T>,
+    input: Seen<'_, T>,
     change: &[T; 3],
     visited: Option<Joint>,
     residual_fired: bool,
@@ -547,7 +585,13 @@ fn events<T: Real>(
 /// change is only taken into the baseline.
 #[cold]
 #[inline(never)]
-fn take_in_load<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_, T>) {
+fn take_in_load<T: Real>(
+    p: &Prepared<T>,
+    s: &mut State<T>,
+    trig: &JointTrig<T>,
+    velocity: &Vector3<T>,
+    parameters: &ParameterVector<T>,
+) {
     s.flags &= !SETTLING;
     let filtered = Vector3::from(s.filtered);
     let baseline = Vector3::from(s.baseline);
@@ -556,7 +600,7 @@ fn take_in_load<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_
         s.baseline = s.filtered;
         return;
     }
-    let j = Kinematics::new(&p.classifier.geometry, input.trig, &Vector3::zeros()).jacobian;
+    let j = Kinematics::new(&p.classifier.geometry, trig, &Vector3::zeros()).jacobian;
     let dz = Vector3::new(j.m21, j.m22, j.m23);
     let weight = -dz.dot(&(filtered - baseline)) / dz.norm_squared();
     let load = s.load + weight / g;
@@ -571,13 +615,8 @@ fn take_in_load<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_
     } else {
         s.flags & !LOADED
     };
-    let model = input.parameters + p.unit_load * s.load;
-    p.observer.seed(
-        &mut s.momentum_estimate,
-        input.trig,
-        input.velocity,
-        &model,
-        &baseline,
-    );
+    let model = parameters + p.unit_load * s.load;
+    p.observer
+        .seed(&mut s.momentum_estimate, trig, velocity, &model, &baseline);
     s.filtered = s.baseline;
 }
