@@ -56,7 +56,7 @@ pub struct Event {
     pub kind: EventKind,
     /// The joint it concerns.
     pub joint: Joint,
-    /// The supervisor tick it fired on (0 = the first call of `Supervisor::tick`).
+    /// The supervisor tick it fired on (0 = the first call of `Supervisor::tick`), modulo 2³².
     pub tick: u32,
 }
 

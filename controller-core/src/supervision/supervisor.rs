@@ -116,7 +116,8 @@ struct State<T> {
     filtered: [T; 3],
     /// The baseline b.
     baseline: [T; 3],
-    /// Ticks since the start (saturating).
+    /// Ticks since the start, modulo 2³² (4.97 days at 10 kHz): wrapping, so that the slots
+    /// keep turning (a saturated count would stop the visits on slot 3 for good).
     ticks: u32,
     /// Ticks until residual events are armed: the arming time at the start, a load change's
     /// settle time after one (one countdown, so an armed tick checks one word).
@@ -363,9 +364,9 @@ impl<T: Real> Supervisor<T> {
         // of the visit per joint, so that every index in it is a constant.
         let slot = k & 3;
         let pending = match slot {
-            0 => visit::<T, 0>(p, s, input, k, settling),
-            1 => visit::<T, 1>(p, s, input, k, settling),
-            2 => visit::<T, 2>(p, s, input, k, settling),
+            0 => visit::<T, 0>(p, s, input, settling),
+            1 => visit::<T, 1>(p, s, input, settling),
+            2 => visit::<T, 2>(p, s, input, settling),
             _ => false,
         };
         let [b1, b2, b3] = s.baseline;
@@ -390,7 +391,7 @@ impl<T: Real> Supervisor<T> {
             };
             out.event = events(p, s, seen, &out.change, visited, residual_fired);
         }
-        s.ticks = k.saturating_add(1);
+        s.ticks = k.wrapping_add(1);
         out
     }
 }
@@ -435,7 +436,6 @@ fn visit<T: Real, const J: usize>(
     p: &Prepared<T>,
     s: &mut State<T>,
     input: &TickInput<'_, T>,
-    k: u32,
     settling: bool,
 ) -> bool {
     if !settling {
@@ -456,18 +456,21 @@ fn visit<T: Real, const J: usize>(
     } else {
         *count = count.saturating_sub(1);
     }
-    if p.frozen_visits != u16::MAX {
-        let fp = reading_fingerprint(angle, speed);
-        let last = at_mut::<u8, J>(&mut s.fingerprint);
-        let frozen = at_mut::<u16, J>(&mut s.frozen);
-        if k >= 4 && fp == *last {
-            *frozen = frozen.saturating_add(1);
-            due |= *frozen >= p.frozen_visits;
-        } else {
-            *frozen = 0;
+    // A joint's first visit compares with the initial fingerprint 0: a match by chance
+    // (1 in 256) counts one repeat, which the next live reading clears. With the check off
+    // (`frozen_visits` = u16::MAX) the count stops one short of it.
+    let fp = reading_fingerprint(angle, speed);
+    let last = at_mut::<u8, J>(&mut s.fingerprint);
+    let frozen = at_mut::<u16, J>(&mut s.frozen);
+    if fp == *last {
+        if *frozen < u16::MAX - 1 {
+            *frozen += 1;
         }
-        *last = fp;
+        due |= *frozen >= p.frozen_visits;
+    } else {
+        *frozen = 0;
     }
+    *last = fp;
     due
 }
 
