@@ -374,25 +374,28 @@ impl<T: Real> Supervisor<T> {
         let [t1, t2, t3] = p.threshold;
         let [d1, d2, d3] = change;
         let over = (d1.beyond_bit(t1) | d2.beyond_bit(t2) | d3.beyond_bit(t3)) >> 31 != 0;
+        // As in the visit: only a count that goes up can fire.
         let before = s.residual_count;
-        s.residual_count = leaky(before, armed & over, p.debounce);
-        let residual_fired = s.residual_count == p.debounce && before < p.debounce;
-        let mut out = TickOutput {
-            change,
-            armed,
-            event: None,
-        };
-        if residual_fired || pending {
+        let mut residual_fired = false;
+        if armed & over {
+            s.residual_count = leaky(before, true, p.debounce);
+            residual_fired = s.residual_count == p.debounce && before < p.debounce;
+        } else {
+            s.residual_count = before.saturating_sub(1);
+        }
+        let event = if residual_fired || pending {
             let visited = Joint::from_index(slot as usize);
             let seen = Seen {
                 trig: input.trig,
                 position: input.position,
                 applied_torque: input.applied_torque,
             };
-            out.event = events(p, s, seen, &out.change, visited, residual_fired);
-        }
+            events(p, s, seen, visited, residual_fired)
+        } else {
+            None
+        };
         s.ticks = k.wrapping_add(1);
-        out
+        TickOutput { change, armed, event }
     }
 }
 
@@ -519,7 +522,6 @@ fn events<T: Real>(
     p: &Prepared<T>,
     s: &mut State<T>,
     input: Seen<'_, T>,
-    change: &[T; 3],
     visited: Option<Joint>,
     residual_fired: bool,
 ) -> Option<Event> {
@@ -554,7 +556,8 @@ fn events<T: Real>(
     if !residual_fired {
         return None;
     }
-    let change = Vector3::from(*change);
+    // This tick's change, d = r_f − b, from the state (as the tick computed it).
+    let change = Vector3::from(s.filtered) - Vector3::from(s.baseline);
     let (kind, joint) = p.classifier.classify(&Evidence {
         change: &change,
         torque: input.applied_torque,

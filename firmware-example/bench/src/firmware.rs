@@ -71,6 +71,7 @@ struct Ctx {
     servo_out: Option<servo::TickResult>,
     /// The supervision cases, one field each (so that each wrapper is its own code).
     supervisor_quiet: SupervisorBench<f32>,
+    supervisor_arming: SupervisorBench<f32>,
     supervisor_loaded: SupervisorBench<f32>,
     supervisor_event: SupervisorBench<f32>,
     supervisor_load: SupervisorBench<f32>,
@@ -225,6 +226,11 @@ bench_fn!(
 );
 
 bench_fn!(
+    /// One `Supervisor::tick` within the arming time.
+    bench_supervisor_tick_arming, |c| { c.supervisor_arming.tick(); }
+);
+
+bench_fn!(
     /// One `Supervisor::tick`, armed, no event, with a load taken into the observer's model.
     bench_supervisor_tick_loaded, |c| { c.supervisor_loaded.tick(); }
 );
@@ -263,11 +269,19 @@ bench_fn!(
 /// (the supervisor's on the tick slot of the state's index).
 type Prepare = fn(&mut Ctx, &BenchState, usize) -> Result<(), &'static str>;
 
-const SUPERVISION: [(&str, Bench, Prepare); 8] = [
+const SUPERVISION: [(&str, Bench, Prepare); 9] = [
     ("supervisor_tick", bench_supervisor_tick, |c, s, i| {
         c.supervisor_quiet = SupervisorBench::prepared(s, i as u32, SupervisorCase::Quiet)?;
         Ok(())
     }),
+    (
+        "supervisor_tick_arming",
+        bench_supervisor_tick_arming,
+        |c, s, i| {
+            c.supervisor_arming = SupervisorBench::prepared(s, i as u32, SupervisorCase::Arming)?;
+            Ok(())
+        },
+    ),
     (
         "supervisor_tick_loaded",
         bench_supervisor_tick_loaded,
@@ -386,6 +400,7 @@ fn new_ctx() -> Option<Ctx> {
         servo: None,
         servo_out: None,
         supervisor_quiet: supervisor(SupervisorCase::Quiet)?,
+        supervisor_arming: supervisor(SupervisorCase::Arming)?,
         supervisor_loaded: supervisor(SupervisorCase::QuietLoaded)?,
         supervisor_event: supervisor(SupervisorCase::Event)?,
         supervisor_load: supervisor(SupervisorCase::LoadTakenIn)?,

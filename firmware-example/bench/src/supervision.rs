@@ -41,6 +41,9 @@ pub enum SupervisorCase {
     LoadTakenIn,
     /// Armed, no event, with a load in the observer's model (φ + m·φ_tip on every tick).
     QuietLoaded,
+    /// Within the arming time (residual events not armed yet; the same holds during a load's
+    /// settle time): the countdown runs.
+    Arming,
 }
 
 /// Which reaction's tick is measured.
@@ -171,6 +174,7 @@ impl<T: Real> SupervisorBench<T> {
         let out = probe.output;
         let fine = match case {
             SupervisorCase::Quiet | SupervisorCase::QuietLoaded => out.armed && out.event.is_none(),
+            SupervisorCase::Arming => !out.armed && out.event.is_none(),
             SupervisorCase::Event => out.event.is_some(),
             SupervisorCase::LoadTakenIn => probe.supervisor.load() > b.supervisor.load(),
         };
@@ -185,7 +189,8 @@ impl<T: Real> SupervisorBench<T> {
 
     fn unchecked(state: &BenchState, slot: u32, case: SupervisorCase) -> Result<Self, &'static str> {
         match case {
-            SupervisorCase::Quiet => Self::quiet(state, slot),
+            SupervisorCase::Quiet => Self::quiet(state, WARM_UP_TICKS + slot % 4),
+            SupervisorCase::Arming => Self::quiet(state, WARM_UP_TICKS / 4 + slot % 4),
             // The detection's tick depends on when the push starts: start it later until the
             // event falls on the slot wanted.
             SupervisorCase::Event | SupervisorCase::LoadTakenIn => (0..4)
@@ -215,9 +220,10 @@ impl<T: Real> SupervisorBench<T> {
         self.arm.k
     }
 
-    fn quiet(state: &BenchState, slot: u32) -> Result<Self, &'static str> {
+    /// After `ticks` quiet ticks.
+    fn quiet(state: &BenchState, ticks: u32) -> Result<Self, &'static str> {
         let mut s = Self::fresh(state)?;
-        for _ in 0..WARM_UP_TICKS + slot % 4 {
+        for _ in 0..ticks {
             if s.supervisor.tick(&s.arm.input()).event.is_some() {
                 return Err("an event while warming up the supervisor");
             }
@@ -401,6 +407,10 @@ mod tests {
             quiet.tick();
             let out = quiet.output;
             assert!(out.armed && out.event.is_none(), "state {i}: {out:?}");
+
+            let mut arming = SupervisorBench::<T>::prepared(state, slot, SupervisorCase::Arming).unwrap();
+            arming.tick();
+            assert!(!arming.output.armed && arming.output.event.is_none(), "state {i}");
 
             let mut event = SupervisorBench::<T>::prepared(state, slot, SupervisorCase::Event).unwrap();
             event.tick();

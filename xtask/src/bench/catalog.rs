@@ -47,7 +47,7 @@ const fn f(key: &'static str, symbol: &'static str, what: &'static str) -> Funct
 }
 
 /// Every key must be in the JSON.
-pub const FUNCTIONS: [Function; 26] = [
+pub const FUNCTIONS: [Function; 27] = [
     f(
         "joint_trig",
         "bench_joint_trig",
@@ -145,6 +145,11 @@ pub const FUNCTIONS: [Function; 26] = [
         "observer + supervisor, one quiet tick (`Supervisor::tick`: armed, no event)",
     ),
     f(
+        "supervisor_tick_arming",
+        "bench_supervisor_tick_arming",
+        "the same within the arming time (or a load's settle time): residual events not armed",
+    ),
+    f(
         "supervisor_tick_loaded",
         "bench_supervisor_tick_loaded",
         "the same with a detected load taken into the observer's model",
@@ -191,8 +196,9 @@ pub const STEP_KEYS: [&str; 4] = [
 
 /// The supervision functions (issue 11), in report order; the hidden-cost checks apply to
 /// them as to the steps.
-pub const SUPERVISION_KEYS: [&str; 8] = [
+pub const SUPERVISION_KEYS: [&str; 9] = [
     "supervisor_tick",
+    "supervisor_tick_arming",
     "supervisor_tick_loaded",
     "supervisor_tick_event",
     "supervisor_tick_load_taken_in",
@@ -207,17 +213,21 @@ pub fn checked_keys() -> impl Iterator<Item = &'static str> {
     STEP_KEYS.into_iter().chain(SUPERVISION_KEYS)
 }
 
-/// Issue 11's goal (M4F): observer + supervisor per quiet tick, with or without a load in
-/// the model, and the state carried from tick to tick.
+/// Issue 11's goal (M4F): observer + supervisor per tick without an event (armed or not,
+/// with or without a load in the model), and the state carried from tick to tick.
 pub const SUPERVISION_GOAL: SupervisionGoal = SupervisionGoal {
-    keys: ["supervisor_tick", "supervisor_tick_loaded"],
+    keys: [
+        "supervisor_tick",
+        "supervisor_tick_arming",
+        "supervisor_tick_loaded",
+    ],
     instructions: 200,
     state_bytes: 64,
 };
 
 /// An instruction and state goal (M4F).
 pub struct SupervisionGoal {
-    pub keys: [&'static str; 2],
+    pub keys: [&'static str; 3],
     pub instructions: u64,
     pub state_bytes: u64,
 }
