@@ -42,7 +42,7 @@
 use super::classify::{Classifier, Evidence};
 use super::config::SupervisorConfig;
 use super::event::{Event, EventKind, SensorFault};
-use super::observer::ObserverGains;
+use super::observer::{not_started, ObserverGains};
 use crate::error::ConfigError;
 use crate::joint::Joint;
 use crate::model::kinematics::Kinematics;
@@ -91,7 +91,7 @@ struct Prepared<T> {
     threshold: [T; 3],
     debounce: u8,
     arming_ticks: u32,
-    settle_ticks: u16,
+    settle_ticks: u32,
     /// Centre and half-width of each joint's angle range: inside ⇔ |θ − centre| ≤ half.
     limit_centre: [T; 3],
     limit_half: [T; 3],
@@ -116,16 +116,18 @@ struct State<T> {
     filtered: [T; 3],
     /// The baseline b.
     baseline: [T; 3],
-    /// Ticks since the start (saturating).
+    /// Ticks since the start, modulo 2³² (4.97 days at 10 kHz): wrapping, so that the slots
+    /// keep turning (a saturated count would stop the visits on slot 3 for good).
     ticks: u32,
+    /// Ticks until residual events are armed: the arming time at the start, a load change's
+    /// settle time after one (one countdown, so an armed tick checks one word).
+    hold: u32,
     /// The load taken into the model (a point mass at the tip), kg.
     load: T,
     /// Visits (every fourth tick) each joint's reading has repeated (saturating).
     frozen: [u16; 3],
-    /// Ticks left in a load change's settle time.
-    settle: u16,
     /// Flags: frozen (bits 0–2), joint limit (3–5) and over-speed (6–8) reported per joint;
-    /// the residual latch (9); the observer started (10); a load taken in (11).
+    /// the residual latch (9); a load taken in (11).
     flags: u16,
     /// 8-bit fingerprint of each joint's (θ, θ̇) at its last visit (a live reading repeats
     /// one by chance once in 256 visits, three times running once in 1.7·10⁷).
@@ -138,16 +140,16 @@ struct State<T> {
 }
 
 impl<T: Real> State<T> {
-    /// The state before the first tick.
-    fn initial() -> Self {
+    /// The state before the first tick, armed after `arming_ticks`.
+    fn initial(arming_ticks: u32) -> Self {
         Self {
-            momentum_estimate: [T::zero(); 3],
+            momentum_estimate: not_started(),
             filtered: [T::zero(); 3],
             baseline: [T::zero(); 3],
             ticks: 0,
+            hold: arming_ticks,
             load: T::zero(),
             frozen: [0; 3],
-            settle: 0,
             flags: 0,
             fingerprint: [0; 3],
             residual_count: 0,
@@ -178,8 +180,8 @@ fn ticks_of<T: Real>(seconds: T, t: T, max: u32) -> u32 {
 
 /// The residual latch in `State::flags`.
 const RESIDUAL_LATCH: u16 = 1 << 9;
-/// The observer has started.
-const OBSERVER_STARTED: u16 = 1 << 10;
+/// A load change's settle time is running (`State::hold` counts it down).
+const SETTLING: u16 = 1 << 10;
 /// A load is in the model.
 const LOADED: u16 = 1 << 11;
 
@@ -265,7 +267,7 @@ impl<T: Real> Supervisor<T> {
                 threshold: r.threshold,
                 debounce: r.debounce_ticks,
                 arming_ticks: ticks_of(r.arming_time, t, u32::MAX),
-                settle_ticks: ticks_of(r.load_settle_time, t, u32::from(u16::MAX - 1)).max(1) as u16,
+                settle_ticks: ticks_of(r.load_settle_time, t, u32::MAX).max(1),
                 limit_centre: Joint::ALL.map(|j| half * (j.of_array(&l.lower) + j.of_array(&l.upper))),
                 limit_half: Joint::ALL.map(|j| half * (j.of_array(&l.upper) - j.of_array(&l.lower))),
                 max_speed: l.max_speed,
@@ -284,14 +286,14 @@ impl<T: Real> Supervisor<T> {
                 load_model: r.load_model,
                 unit_load: unit_tip_load(&config.geometry),
             },
-            state: State::initial(),
+            state: State::initial(ticks_of(r.arming_time, t, u32::MAX)),
         })
     }
 
     /// Starts over: the observer, filters, counters and reported events are cleared and the
     /// arming time runs again (after a stop, before the arm moves again).
     pub fn restart(&mut self) {
-        self.state = State::initial();
+        self.state = State::initial(self.prepared.arming_ticks);
     }
 
     /// The filtered residual r_f ≈ τ_ext plus the model's error, N·m (after the last tick).
@@ -314,16 +316,41 @@ impl<T: Real> Supervisor<T> {
     /// The residual is filtered and judged on every joint every tick; the slow baseline, the
     /// angle and speed limits and the frozen check visit one joint per tick in four slots
     /// (joints 1, 2, 3, none), so their debounce counts visits of 4 ticks.
+    #[inline(always)]
     pub fn tick(&mut self, input: &TickInput<'_, T>) -> TickOutput<T> {
         let p = &self.prepared;
         let s = &mut self.state;
         let k = s.ticks;
-        if s.settle == 1 {
-            take_in_load(p, s, input);
+        let hold = s.hold;
+        let settling = s.flags & SETTLING != 0;
+        if hold != 0 {
+            if hold == 1 && settling {
+                take_in_load(p, s, input.trig, input.velocity, input.parameters);
+            }
+            s.hold = hold - 1;
         }
-        let raw = observe(p, s, input);
-        let settling = s.settle > 0;
-        let armed = k >= p.arming_ticks && !settling;
+        let armed = hold == 0;
+        // One copy of the rest per model (with a load taken in or not): no merge of the two
+        // observer updates in the middle of the tick.
+        if s.flags & LOADED != 0 {
+            self.judge::<true>(input, k, armed, settling)
+        } else {
+            self.judge::<false>(input, k, armed, settling)
+        }
+    }
+
+    /// The tick after the countdown: observer, filter, the slot's visit, the residual test.
+    #[inline(always)]
+    fn judge<const LOADED_MODEL: bool>(
+        &mut self,
+        input: &TickInput<'_, T>,
+        k: u32,
+        armed: bool,
+        settling: bool,
+    ) -> TickOutput<T> {
+        let p = &self.prepared;
+        let s = &mut self.state;
+        let raw = observe::<T, LOADED_MODEL>(p, s, input);
 
         let [f1, f2, f3] = s.filtered;
         let a = p.filter_gain;
@@ -333,74 +360,134 @@ impl<T: Real> Supervisor<T> {
             f3 + (raw.z - f3) * a,
         );
         s.filtered = [f1, f2, f3];
-        let slot = (k & 3) as usize;
-        let [mut b1, mut b2, mut b3] = s.baseline;
-        if !settling {
-            let g = p.baseline_gain;
-            match slot {
-                0 => b1 += (f1 - b1) * g,
-                1 => b2 += (f2 - b2) * g,
-                2 => b3 += (f3 - b3) * g,
-                _ => {}
-            }
-            s.baseline = [b1, b2, b3];
-        }
+        // This tick's joint: its baseline, angle and speed limits, frozen reading; one copy
+        // of the visit per joint, so that every index in it is a constant.
+        let slot = k & 3;
+        let pending = match slot {
+            0 => visit::<T, 0>(p, s, input, settling),
+            1 => visit::<T, 1>(p, s, input, settling),
+            2 => visit::<T, 2>(p, s, input, settling),
+            _ => false,
+        };
+        let [b1, b2, b3] = s.baseline;
         let change = [f1 - b1, f2 - b2, f3 - b3];
         let [t1, t2, t3] = p.threshold;
         let [d1, d2, d3] = change;
-        let over = d1.beyond(t1) | d2.beyond(t2) | d3.beyond(t3);
+        let over = (d1.beyond_bit(t1) | d2.beyond_bit(t2) | d3.beyond_bit(t3)) >> 31 != 0;
+        // As in the visit: only a count that goes up can fire.
         let before = s.residual_count;
-        s.residual_count = leaky(before, armed & over, p.debounce);
-        let residual_fired = s.residual_count == p.debounce && before < p.debounce;
-
-        // This tick's joint: angle and speed limits, frozen reading.
-        let visited = Joint::from_index(slot);
-        let mut pending = false;
-        let mut outside = false;
-        if let Some(joint) = visited {
-            let angle = joint.of(input.position);
-            let speed = joint.of(input.velocity);
-            outside = (angle - joint.of_array(&p.limit_centre)).beyond(joint.of_array(&p.limit_half));
-            let violated = outside | speed.beyond(joint.of_array(&p.max_speed));
-            if let (Some(count), Some(last), Some(frozen)) = (
-                s.limit_count.get_mut(slot),
-                s.fingerprint.get_mut(slot),
-                s.frozen.get_mut(slot),
-            ) {
-                *count = leaky(*count, violated, p.limit_debounce);
-                if p.frozen_visits != u16::MAX {
-                    let fp = reading_fingerprint(angle, speed);
-                    *frozen = if k >= 4 && fp == *last {
-                        frozen.saturating_add(1)
-                    } else {
-                        0
-                    };
-                    *last = fp;
-                }
-                pending = *count == p.limit_debounce || *frozen >= p.frozen_visits;
-            }
+        let mut residual_fired = false;
+        if armed & over {
+            s.residual_count = leaky(before, true, p.debounce);
+            residual_fired = s.residual_count == p.debounce && before < p.debounce;
+        } else {
+            s.residual_count = before.saturating_sub(1);
         }
         let event = if residual_fired || pending {
-            events(p, s, input, &change, visited, outside, residual_fired)
+            let visited = Joint::from_index(slot as usize);
+            let seen = Seen {
+                trig: input.trig,
+                position: input.position,
+                applied_torque: input.applied_torque,
+            };
+            events(p, s, seen, visited, residual_fired)
         } else {
             None
         };
-
-        s.settle = s.settle.saturating_sub(1);
-        s.ticks = k.saturating_add(1);
+        s.ticks = k.wrapping_add(1);
         TickOutput { change, armed, event }
     }
 }
 
+/// Component `J` (a constant: no index computation, no bounds check).
+#[inline(always)]
+fn at<V: Copy, const J: usize>(v: &[V; 3]) -> V {
+    let [a, b, c] = *v;
+    match J {
+        0 => a,
+        1 => b,
+        _ => c,
+    }
+}
+
+/// Component `J`, to write.
+#[inline(always)]
+fn at_mut<V, const J: usize>(v: &mut [V; 3]) -> &mut V {
+    let [a, b, c] = v;
+    match J {
+        0 => a,
+        1 => b,
+        _ => c,
+    }
+}
+
+/// Component `J` of a vector.
+#[inline(always)]
+fn at_vector<T: Real, const J: usize>(v: &Vector3<T>) -> T {
+    match J {
+        0 => v.x,
+        1 => v.y,
+        _ => v.z,
+    }
+}
+
+/// The visit of joint `J` (tick slot `J`): its baseline moves towards the filtered residual
+/// (not while a load settles), its angle and speed are checked against the limits and its
+/// reading against the last visit's. Returns whether an event may be due.
+#[inline(always)]
+fn visit<T: Real, const J: usize>(
+    p: &Prepared<T>,
+    s: &mut State<T>,
+    input: &TickInput<'_, T>,
+    settling: bool,
+) -> bool {
+    if !settling {
+        let f = at::<T, J>(&s.filtered);
+        let b = at_mut::<T, J>(&mut s.baseline);
+        *b += (f - *b) * p.baseline_gain;
+    }
+    let angle = at_vector::<T, J>(input.position);
+    let speed = at_vector::<T, J>(input.velocity);
+    let outside = (angle - at::<T, J>(&p.limit_centre)).beyond_bit(at::<T, J>(&p.limit_half));
+    let violated = (outside | speed.beyond_bit(at::<T, J>(&p.max_speed))) >> 31 != 0;
+    // An event can only be due on a visit that counts up (a violation, a repeat).
+    let count = at_mut::<u8, J>(&mut s.limit_count);
+    let mut due = false;
+    if violated {
+        *count = leaky(*count, true, p.limit_debounce);
+        due = *count == p.limit_debounce;
+    } else {
+        *count = count.saturating_sub(1);
+    }
+    // A joint's first visit compares with the initial fingerprint 0: a match by chance
+    // (1 in 256) counts one repeat, which the next live reading clears. With the check off
+    // (`frozen_visits` = u16::MAX) the count stops one short of it.
+    let fp = reading_fingerprint(angle, speed);
+    let last = at_mut::<u8, J>(&mut s.fingerprint);
+    let frozen = at_mut::<u16, J>(&mut s.frozen);
+    if fp == *last {
+        if *frozen < u16::MAX - 1 {
+            *frozen += 1;
+        }
+        due |= *frozen >= p.frozen_visits;
+    } else {
+        *frozen = 0;
+    }
+    *last = fp;
+    due
+}
+
 /// The observer's residual with the model handed in, plus the load taken in (if any).
 #[inline(always)]
-fn observe<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_, T>) -> Vector3<T> {
-    let mut started = s.flags & OBSERVER_STARTED != 0;
-    let raw = if s.flags & LOADED != 0 {
+fn observe<T: Real, const LOADED_MODEL: bool>(
+    p: &Prepared<T>,
+    s: &mut State<T>,
+    input: &TickInput<'_, T>,
+) -> Vector3<T> {
+    if LOADED_MODEL {
         let loaded = input.parameters + p.unit_load * s.load;
         p.observer.update(
             &mut s.momentum_estimate,
-            &mut started,
             input.trig,
             input.velocity,
             input.applied_torque,
@@ -409,19 +496,21 @@ fn observe<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_, T>)
     } else {
         p.observer.update(
             &mut s.momentum_estimate,
-            &mut started,
             input.trig,
             input.velocity,
             input.applied_torque,
             input.parameters,
         )
-    };
-    s.flags = if started {
-        s.flags | OBSERVER_STARTED
-    } else {
-        s.flags & !OBSERVER_STARTED
-    };
-    raw
+    }
+}
+
+/// What the event path reads of the tick's input (passed by value: the inlined tick keeps
+/// its input in registers, not as a `TickInput` in memory for this call).
+#[derive(Clone, Copy)]
+struct Seen<'a, T: Real> {
+    trig: &'a JointTrig<T>,
+    position: &'a Vector3<T>,
+    applied_torque: &'a Vector3<T>,
 }
 
 /// The event (if any) of a tick on which a detection fired or a visited joint's limit or
@@ -432,10 +521,8 @@ fn observe<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_, T>)
 fn events<T: Real>(
     p: &Prepared<T>,
     s: &mut State<T>,
-    input: &TickInput<'_, T>,
-    change: &[T; 3],
+    input: Seen<'_, T>,
     visited: Option<Joint>,
-    outside: bool,
     residual_fired: bool,
 ) -> Option<Event> {
     let k = s.ticks;
@@ -452,6 +539,9 @@ fn events<T: Real>(
             });
         }
         if limit == p.limit_debounce {
+            // Which limit: the angle's is checked again here, off the per-tick path.
+            let outside = (joint.of(input.position) - joint.of_array(&p.limit_centre))
+                .beyond(joint.of_array(&p.limit_half));
             let (kind, bit) = if outside {
                 (EventKind::JointLimit, limit_bit(joint))
             } else {
@@ -466,7 +556,8 @@ fn events<T: Real>(
     if !residual_fired {
         return None;
     }
-    let change = Vector3::from(*change);
+    // This tick's change, d = r_f − b, from the state (as the tick computed it).
+    let change = Vector3::from(s.filtered) - Vector3::from(s.baseline);
     let (kind, joint) = p.classifier.classify(&Evidence {
         change: &change,
         torque: input.applied_torque,
@@ -476,7 +567,8 @@ fn events<T: Real>(
     if kind == EventKind::LoadChange {
         // Not judged again within the settle time, so reported every time.
         s.residual_count = 0;
-        s.settle = p.settle_ticks.saturating_add(1);
+        s.hold = p.settle_ticks;
+        s.flags |= SETTLING;
         return Some(Event { kind, joint, tick: k });
     }
     if s.flags & RESIDUAL_LATCH != 0 {
@@ -499,7 +591,14 @@ fn events<T: Real>(
 /// change is only taken into the baseline.
 #[cold]
 #[inline(never)]
-fn take_in_load<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_, T>) {
+fn take_in_load<T: Real>(
+    p: &Prepared<T>,
+    s: &mut State<T>,
+    trig: &JointTrig<T>,
+    velocity: &Vector3<T>,
+    parameters: &ParameterVector<T>,
+) {
+    s.flags &= !SETTLING;
     let filtered = Vector3::from(s.filtered);
     let baseline = Vector3::from(s.baseline);
     let g = p.classifier.geometry.gravity;
@@ -507,7 +606,7 @@ fn take_in_load<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_
         s.baseline = s.filtered;
         return;
     }
-    let j = Kinematics::new(&p.classifier.geometry, input.trig, &Vector3::zeros()).jacobian;
+    let j = Kinematics::new(&p.classifier.geometry, trig, &Vector3::zeros()).jacobian;
     let dz = Vector3::new(j.m21, j.m22, j.m23);
     let weight = -dz.dot(&(filtered - baseline)) / dz.norm_squared();
     let load = s.load + weight / g;
@@ -522,14 +621,8 @@ fn take_in_load<T: Real>(p: &Prepared<T>, s: &mut State<T>, input: &TickInput<'_
     } else {
         s.flags & !LOADED
     };
-    let model = input.parameters + p.unit_load * s.load;
-    p.observer.seed(
-        &mut s.momentum_estimate,
-        input.trig,
-        input.velocity,
-        &model,
-        &baseline,
-    );
-    s.flags |= OBSERVER_STARTED;
+    let model = parameters + p.unit_load * s.load;
+    p.observer
+        .seed(&mut s.momentum_estimate, trig, velocity, &model, &baseline);
     s.filtered = s.baseline;
 }
