@@ -558,10 +558,12 @@ mod tests {
 00000701 00000008 T main
 ";
 
-    /// `dump` and [`NM`] with a `bx lr` for each supervision wrapper (checked like the steps).
+    /// `dump` and [`NM`] with a `bx lr` for each checked wrapper [`NM`] lacks (the supervision
+    /// and composite ones, checked like the steps).
     fn hidden(dump: &str) -> Hidden {
         let (mut dump, mut nm) = (dump.to_string(), NM.to_string());
-        for (i, key) in catalog::SUPERVISION_KEYS.iter().enumerate() {
+        let missing = catalog::checked_keys().filter(|k| !NM.contains(&format!(" T bench_{k}\n")));
+        for (i, key) in missing.enumerate() {
             let address = 0x800 + 0x10 * i;
             dump += &format!("\n{address:08x} <bench_{key}>:\n     {address:x}:      \tbx\tlr\n");
             nm += &format!("{:08x} 00000002 T bench_{key}\n", address + 1);

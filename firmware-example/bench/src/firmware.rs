@@ -21,6 +21,9 @@ mod harness;
 mod servo;
 
 use controller_core::control::law::{evaluate, Evaluation, LawParameters};
+use controller_core::identification::compact_filter::{CompactFilter, CompactSample};
+use controller_core::identification::filtered_regressor::{FilteredRegressor, TorqueInput};
+use controller_core::identification::recursive_least_squares::{RecursiveLeastSquares, RlsConfig};
 use controller_core::linalg::pseudo_inverse::{PseudoInverse, SingularityThresholds};
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::regressor::Regressor;
@@ -28,7 +31,8 @@ use controller_core::model::trig::JointTrig;
 use controller_core::scalar::{SIN_COS_F32_MAX_ERROR, SIN_COS_F32_RANGE};
 use controller_core::supervision::{MomentumObserver, Reactions, Supervisor};
 use controller_core::{
-    Adaptive, Controller, ControllerConfig, DesiredSample, ParameterVector, StepError, StepOutput,
+    AdaptationConfig, Adaptive, Composite, CompositeConfig, Controller, ControllerConfig, DesiredSample,
+    ParameterLaw, ParameterVector, StepError, StepOutput,
 };
 use core::ffi::c_void;
 use core::hint::black_box;
@@ -79,6 +83,114 @@ struct Ctx {
     reflex: ReactionBench<f32>,
     stop1: ReactionBench<f32>,
     sensor_stop: ReactionBench<f32>,
+}
+
+/// The context of the identification benches (issue 14), apart from [`Ctx`] so that adding
+/// them moves none of the other functions' field offsets (an offset past the reach of one
+/// load instruction costs an extra instruction). `repr(C)`: the inputs and outputs first, within
+/// reach of a single load or store, the large filter and RLS states after them.
+#[repr(C)]
+struct IdCtx {
+    theta: Vector3<f32>,
+    theta_dot: Vector3<f32>,
+    desired: DesiredSample<f32>,
+    trig: JointTrig<f32>,
+    held: Vector3<f32>,
+    sample: CompactSample<f32>,
+    ok: bool,
+    composite_out: Result<StepOutput<f32>, StepError>,
+    /// The filters and RLS warmed up, the composite controller with its filter settled.
+    identification: Identification,
+    pristine: Identification,
+}
+
+/// # Safety
+/// `ctx` must point to the one live [`IdCtx`].
+unsafe fn id_ctx<'a>(ctx: *mut c_void) -> &'a mut IdCtx {
+    // SAFETY: the harness passes the address of the `IdCtx` owned by `run`, and nothing else
+    // touches it during the call.
+    unsafe { &mut *ctx.cast::<IdCtx>() }
+}
+
+macro_rules! id_bench_fn {
+    ($(#[$m:meta])* $name:ident, |$c:ident| $body:block) => {
+        $(#[$m])*
+        #[no_mangle]
+        #[inline(never)]
+        unsafe extern "C" fn $name(raw: *mut c_void) {
+            // SAFETY: called by the harness with the `IdCtx` pointer.
+            let $c = unsafe { id_ctx(raw) };
+            $body
+        }
+    };
+}
+
+/// The identification pieces the bench measures, in the state `prepare` restores.
+#[derive(Clone)]
+struct Identification {
+    filter: FilteredRegressor<f32>,
+    compact: CompactFilter<f32>,
+    rls: RecursiveLeastSquares<f32>,
+    /// Settled, its next tick a filter tick (the signals filtered, no prediction term).
+    composite: Controller<f32, Composite<f32>, PaperSubTask<f32>>,
+    /// The same one tick later: its next tick a prediction tick (the term evaluated).
+    composite_predict: Controller<f32, Composite<f32>, PaperSubTask<f32>>,
+    /// The torque held over the last period, N·m.
+    held: Vector3<f32>,
+}
+
+/// λ of the measured composite law: λT = 7 at 10 kHz, so that its filter settles after one
+/// tick and the measured step computes the prediction term. The work per tick does not depend
+/// on λ (straight-line code; only `settled()` branches), so the count is that of λ = 2 rad/s.
+const BENCH_COMPOSITE_BANDWIDTH: f32 = 70_000.0;
+
+impl Identification {
+    fn new(config: &ControllerConfig<f32>) -> Option<Self> {
+        let s = STATES.first()?;
+        let (theta, theta_dot, desired) = (s.theta(), s.theta_dot(), s.desired());
+        let period = config.sample_period;
+        let mut filter =
+            FilteredRegressor::new(config.geometry, 2.0, period, TorqueInput::HeldOverLastPeriod).ok()?;
+        let mut compact = CompactFilter::new(config.geometry.gravity, 2.0, period).ok()?;
+        let rls_config = RlsConfig {
+            forgetting: 0.9999,
+            max_trace: 1e5,
+            initial_covariance: ParameterVector::repeat(100.0),
+            noise_variance: [1e-2; 3],
+        };
+        let mut rls = RecursiveLeastSquares::new(rls_config, ParameterVector::zeros()).ok()?;
+        let mut law = Composite::new(
+            AdaptationConfig::paper(),
+            CompositeConfig {
+                filter_bandwidth: BENCH_COMPOSITE_BANDWIDTH,
+                prediction_weight: 0.1,
+            },
+        );
+        law.set_parameters(adaptive_estimate()).ok()?;
+        let mut composite = Controller::new(*config, law, paper_subtask()).ok()?;
+        let held = Vector3::new(30.0, 12.0, 2.0);
+        // Two ticks: past the start, settled.
+        for _ in 0..2 {
+            filter.update(&theta, &theta_dot, &held).ok()?;
+            compact.stage(&JointTrig::new(&theta), &theta_dot, &held);
+            compact.commit();
+            rls.update(filter.regressor(), filter.filtered_torque()).ok()?;
+            composite.step(&theta, &theta_dot, &desired).ok()?;
+        }
+        let mut composite_predict = composite.clone();
+        composite_predict.step(&theta, &theta_dot, &desired).ok()?;
+        let filter_tick = composite.parameter_law().filter().is_filter_tick();
+        let predict_tick = !composite_predict.parameter_law().filter().is_filter_tick();
+        let settled = composite.parameter_law().filter().settled();
+        (settled && filter_tick && predict_tick).then_some(Self {
+            filter,
+            compact,
+            rls,
+            composite,
+            composite_predict,
+            held,
+        })
+    }
 }
 
 /// # Safety
@@ -211,6 +323,47 @@ bench_step!(bench_emk_step_no_subtask, exact_no_subtask, 1);
 bench_step!(bench_adaptive_step, adaptive, 2);
 bench_step!(bench_adaptive_step_no_subtask, adaptive_no_subtask, 3);
 
+id_bench_fn!(
+    /// One tick of the 3×12 filtered regressor (`FilteredRegressor::update`, its own trig).
+    bench_filtered_regressor, |c| {
+        let i = &mut c.identification;
+        c.ok = i.filter.update(&c.theta, &c.theta_dot, &c.held).is_ok();
+    }
+);
+
+id_bench_fn!(
+    /// One tick of the per-tick filter of composite adaptation (`CompactFilter::stage` and
+    /// `commit`, sharing the step's trig).
+    bench_compact_filter, |c| {
+        let i = &mut c.identification;
+        i.compact.stage(&c.trig, &c.theta_dot, &c.held);
+        i.compact.commit();
+        c.sample = *i.compact.latest();
+    }
+);
+
+id_bench_fn!(
+    /// One recursive-least-squares update (12×12, three rank-one updates).
+    bench_rls_update, |c| {
+        let i = &mut c.identification;
+        c.ok = i.rls.update(i.filter.regressor(), i.filter.filtered_torque()).is_ok();
+    }
+);
+
+id_bench_fn!(
+    /// One `Controller::step` with composite adaptation, filter settled, on a filter tick.
+    bench_composite_step, |c| {
+        c.composite_out = c.identification.composite.step(&c.theta, &c.theta_dot, &c.desired);
+    }
+);
+
+id_bench_fn!(
+    /// The same on a prediction tick (the term −2κY_fᵀ(Y_fφ̂ − W[τ]) evaluated).
+    bench_composite_predict_step, |c| {
+        c.composite_out = c.identification.composite_predict.step(&c.theta, &c.theta_dot, &c.desired);
+    }
+);
+
 bench_fn!(
     /// One whole servo-loop iteration of firmware-example (`ServoLoop::tick_timed`).
     bench_servo_loop_iteration, |c| {
@@ -339,6 +492,43 @@ const BENCHES: [(&str, Bench); 12] = [
     ("adaptive_step_no_subtask", bench_adaptive_step_no_subtask),
 ];
 
+/// The identification benches (their context is [`IdCtx`]).
+const ID_BENCHES: [(&str, Bench); 5] = [
+    ("filtered_regressor", bench_filtered_regressor),
+    ("compact_filter", bench_compact_filter),
+    ("rls_update", bench_rls_update),
+    ("composite_step", bench_composite_step),
+    ("composite_predict_step", bench_composite_predict_step),
+];
+
+/// Puts the inputs of state `i` into `c` and restores the warmed-up filters and controller.
+fn prepare_identification(c: &mut IdCtx, i: usize) {
+    let Some(s) = STATES.get(i) else { return };
+    c.theta = s.theta();
+    c.theta_dot = s.theta_dot();
+    c.desired = s.desired();
+    c.trig = JointTrig::new(&c.theta);
+    c.identification = c.pristine.clone();
+}
+
+fn new_id_ctx(config: &ControllerConfig<f32>) -> Option<IdCtx> {
+    let s = STATES.first()?;
+    let identification = Identification::new(config)?;
+    let sample = *identification.compact.latest();
+    Some(IdCtx {
+        held: identification.held,
+        theta: s.theta(),
+        theta_dot: s.theta_dot(),
+        desired: s.desired(),
+        trig: JointTrig::new(&s.theta()),
+        pristine: identification.clone(),
+        identification,
+        composite_out: Err(StepError::Numerical),
+        sample,
+        ok: true,
+    })
+}
+
 /// Puts every input of state `i` into `c` and resets the controllers (φ̂ included).
 fn prepare(c: &mut Ctx, i: usize) {
     let Some(s) = STATES.get(i) else { return };
@@ -413,13 +603,13 @@ fn new_ctx() -> Option<Ctx> {
 
 /// Two timed runs and a stack measurement of `function` at state `state`, each after
 /// `setup`, printed as one `case` record.
-fn measure(
+fn measure<C>(
     counter: &Counter,
-    c: &mut Ctx,
+    c: &mut C,
     raw: *mut c_void,
     (key, function): (&str, Bench),
     state: usize,
-    mut setup: impl FnMut(&mut Ctx) -> Result<(), &'static str>,
+    mut setup: impl FnMut(&mut C) -> Result<(), &'static str>,
 ) -> Result<(), &'static str> {
     setup(c)?;
     let [a0, a1] = counter.timed(function, raw);
@@ -473,7 +663,15 @@ fn run() -> Result<(), &'static str> {
     }
     let mut c = new_ctx().ok_or("controller configuration rejected")?;
     let raw = (&raw mut c).cast::<c_void>();
+    let mut id = new_id_ctx(&c.config).ok_or("identification configuration rejected")?;
+    let raw_id = (&raw mut id).cast::<c_void>();
     for (i, _) in STATES.iter().enumerate() {
+        for (key, f) in ID_BENCHES {
+            measure(&counter, &mut id, raw_id, (key, f), i, |c| {
+                prepare_identification(c, i);
+                Ok(())
+            })?;
+        }
         for (key, f) in BENCHES {
             measure(&counter, &mut c, raw, (key, f), i, |c| {
                 prepare(c, i);
@@ -526,6 +724,9 @@ fn run() -> Result<(), &'static str> {
             return Err("a measured step was refused");
         }
     }
+    if id.composite_out.is_err() || !id.ok {
+        return Err("a measured identification update was refused");
+    }
     hprintln!(
         "ram controller {}",
         core::mem::size_of::<Controller<f32, Adaptive<f32>, PaperSubTask<f32>>>()
@@ -538,6 +739,10 @@ fn run() -> Result<(), &'static str> {
         core::mem::size_of::<MomentumObserver<f32>>()
     );
     hprintln!("ram reactions {}", core::mem::size_of::<Reactions<f32>>());
+    hprintln!(
+        "ram composite_controller {}",
+        core::mem::size_of::<Controller<f32, Composite<f32>, PaperSubTask<f32>>>()
+    );
     hprintln!("end");
     Ok(())
 }

@@ -47,7 +47,7 @@ const fn f(key: &'static str, symbol: &'static str, what: &'static str) -> Funct
 }
 
 /// Every key must be in the JSON.
-pub const FUNCTIONS: [Function; 27] = [
+pub const FUNCTIONS: [Function; 34] = [
     f(
         "joint_trig",
         "bench_joint_trig",
@@ -109,6 +109,34 @@ pub const FUNCTIONS: [Function; 27] = [
         "adaptive `Controller::step`, `NullSpaceLaw::None`",
     ),
     f(
+        "filtered_regressor",
+        "bench_filtered_regressor",
+        "one tick of the 3×12 filtered regressor W[τ] = Y_f φ (`FilteredRegressor::update`, with its own \
+         sin/cos of θ)",
+    ),
+    f(
+        "compact_filter",
+        "bench_compact_filter",
+        "one tick of the same in its 15 filtered scalars (`CompactFilter::stage` + `commit`, the step's \
+         sin/cos shared): what composite adaptation runs",
+    ),
+    f(
+        "rls_update",
+        "bench_rls_update",
+        "one recursive-least-squares update on Y_f, W[τ] (`RecursiveLeastSquares::update`, 12×12)",
+    ),
+    f(
+        "composite_step",
+        "bench_composite_step",
+        "adaptive `Controller::step` with composite adaptation (`Composite`, κ = 0.1), filter settled, on a \
+         filter tick, sub-task θ₂ → 1",
+    ),
+    f(
+        "composite_predict_step",
+        "bench_composite_predict_step",
+        "`composite_step` on a prediction tick (the ticks alternate: filter tick, prediction tick)",
+    ),
+    f(
         "servo_loop_iteration",
         "bench_servo_loop_iteration",
         "firmware-example's whole servo-loop iteration (`ServoLoop::tick_timed`: 3 AS5047P reads, \
@@ -133,6 +161,16 @@ pub const FUNCTIONS: [Function; 27] = [
         "adaptive_step_no_subtask_damped",
         "bench_adaptive_step_no_subtask",
         "`adaptive_step_no_subtask` in the damping zone",
+    ),
+    f(
+        "composite_predict_step_damped",
+        "bench_composite_predict_step",
+        "`composite_predict_step` in the damping zone",
+    ),
+    f(
+        "composite_step_damped",
+        "bench_composite_step",
+        "`composite_step` in the damping zone",
     ),
     f(
         "servo_loop_iteration_damped",
@@ -187,11 +225,13 @@ pub const FUNCTIONS: [Function; 27] = [
 ];
 
 /// The step functions that must reach neither f64 soft-float code nor a panic.
-pub const STEP_KEYS: [&str; 4] = [
+pub const STEP_KEYS: [&str; 6] = [
     "emk_step",
     "emk_step_no_subtask",
     "adaptive_step",
     "adaptive_step_no_subtask",
+    "composite_step",
+    "composite_predict_step",
 ];
 
 /// The supervision functions , in report order; the hidden-cost checks apply to
@@ -224,6 +264,25 @@ pub const SUPERVISION_GOAL: SupervisionGoal = SupervisionGoal {
     instructions: 200,
     state_bytes: 64,
 };
+
+/// Issue 14's goal (M4F): the composite adaptive step (the worse of its two kinds of tick) at
+/// most this many times the plain adaptive step, at the same states (`_damped` against
+/// `_damped`).
+pub const COMPOSITE_GOAL: CompositeGoal = CompositeGoal {
+    plain: ["adaptive_step", "adaptive_step_damped"],
+    composite: [
+        ["composite_step", "composite_predict_step"],
+        ["composite_step_damped", "composite_predict_step_damped"],
+    ],
+    ratio: 1.3,
+};
+
+/// The composite step's keys against the plain step's, and the allowed ratio.
+pub struct CompositeGoal {
+    pub plain: [&'static str; 2],
+    pub composite: [[&'static str; 2]; 2],
+    pub ratio: f64,
+}
 
 /// An instruction and state goal (M4F).
 pub struct SupervisionGoal {

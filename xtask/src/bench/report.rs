@@ -3,7 +3,8 @@
 //! `benchmark-tracker.json` (github-action-benchmark's `customSmallerIsBetter` format).
 
 use super::catalog::{
-    self, checked_keys, FUNCTIONS, GOALS, MACHINES, REQUIRED_STATES, SUPERVISION_GOAL, SUPERVISION_KEYS,
+    self, checked_keys, COMPOSITE_GOAL, FUNCTIONS, GOALS, MACHINES, REQUIRED_STATES, SUPERVISION_GOAL,
+    SUPERVISION_KEYS,
 };
 use super::cycles::{Estimate, Model, Part, MODEL};
 use super::protocol::{relative_error, Run};
@@ -238,6 +239,19 @@ pub struct Supervision {
     pub goal: SupervisionGoalRow,
 }
 
+/// Issue 14's goal as measured: composite step / plain adaptive step, at the regular states
+/// and in the damping zone.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CompositeGoalRow {
+    /// (plain key, its M4F maximum, composite key that is worse, its maximum, ratio as text).
+    pub rows: Vec<(String, u64, String, u64, String)>,
+    pub goal_ratio: f64,
+    /// `size_of` of the composite and of the plain adaptive controller (f32, sub-task θ₂).
+    pub composite_bytes: Option<u64>,
+    pub plain_bytes: Option<u64>,
+    pub met: bool,
+}
+
 /// Everything BENCHMARKS.md and the generated README sections show.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Report {
@@ -258,6 +272,7 @@ pub struct Report {
     pub servo: Option<ServoBreakdown>,
     pub servo_damped: Option<ServoBreakdown>,
     pub supervision: Supervision,
+    pub composite: CompositeGoalRow,
     /// `firmware-example/bench/LEVERS.md`, verbatim.
     pub levers: String,
 }
@@ -466,6 +481,7 @@ pub fn build(
         })
         .collect();
     let supervision = supervision(&functions, first);
+    let composite = composite(first);
     Report {
         commit,
         machines: runs
@@ -490,7 +506,44 @@ pub fn build(
         servo: breakdown(profile, "servo_loop_iteration"),
         servo_damped: breakdown(profile, "servo_loop_iteration_damped"),
         supervision,
+        composite,
         levers,
+    }
+}
+
+fn composite(first: Option<&Run>) -> CompositeGoalRow {
+    let g = &COMPOSITE_GOAL;
+    let max = |k: &str| first.and_then(|r| r.max(k)).map(|m| m.0);
+    let rows: Vec<_> = g
+        .plain
+        .iter()
+        .zip(&g.composite)
+        .filter_map(|(plain, keys)| {
+            let p = max(plain)?;
+            let (key, c) = keys
+                .iter()
+                .filter_map(|k| Some((*k, max(k)?)))
+                .max_by_key(|(_, c)| *c)?;
+            Some((
+                plain.to_string(),
+                p,
+                key.to_string(),
+                c,
+                format!("{:.2}", c as f64 / p as f64),
+            ))
+        })
+        .collect();
+    let met = rows.len() == g.plain.len()
+        && rows
+            .iter()
+            .all(|(_, p, _, c, _)| (*c as f64) <= g.ratio * *p as f64);
+    let ram = |k: &str| first.and_then(|r| r.ram.get(k).copied());
+    CompositeGoalRow {
+        rows,
+        goal_ratio: g.ratio,
+        composite_bytes: ram("composite_controller"),
+        plain_bytes: ram("controller"),
+        met,
     }
 }
 
