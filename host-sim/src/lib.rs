@@ -4,6 +4,7 @@
 #![warn(missing_docs)]
 
 pub mod commands;
+pub mod fault_matrix;
 pub mod faults;
 pub mod model;
 pub mod ode;
@@ -15,4 +16,5 @@ pub mod runner;
 pub mod scenario;
 pub mod sim;
 pub mod stability;
+pub mod supervision;
 pub mod sweep;

@@ -49,6 +49,33 @@ enum Command {
         /// Skip the figures (CSV and metrics only).
         #[arg(long)]
         no_figures: bool,
+        /// Also draw the arm moving as `<name>.gif`: from 0.4 s before the fault (or the
+        /// first supervisor event) to 1.1 s after, at half speed.
+        #[arg(long)]
+        animate: bool,
+    },
+    /// The supervision fault matrix: every fault on every joint, the supervisor reporting only
+    /// and with its reactions, and the fault-free runs (false alarms); writes
+    /// faults_summary.json, faults_table.md, figures and animations.
+    Faults {
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Length of the fault-free soak (supervisor on), s; 0 skips it.
+        #[arg(long, default_value_t = 3600.0)]
+        soak_seconds: f64,
+        /// When the injected faults start, s.
+        #[arg(long, default_value_t = 12.0)]
+        fault_time: f64,
+        /// Seed of the sensor noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Skip the animations (GIF).
+        #[arg(long)]
+        no_animate: bool,
+        /// Also copy the README's figures (PNG, GIF) into this folder (e.g. host-sim/figures).
+        #[arg(long)]
+        snapshot: Option<PathBuf>,
     },
     /// List the built-in scenarios.
     List,
@@ -119,6 +146,10 @@ enum Command {
         /// Simulated time per run, s.
         #[arg(long, default_value_t = 50.0)]
         duration: f64,
+        /// Run the supervisor in every run (handed the nominal φ) and count its events: with
+        /// no fault injected, every event is a false alarm.
+        #[arg(long)]
+        supervisor: bool,
         /// Output folder.
         #[arg(long, default_value = "out")]
         out: PathBuf,
@@ -165,7 +196,8 @@ fn dispatch(command: Command) -> Result<(), String> {
             scenario,
             out,
             no_figures,
-        } => commands::run::run(&scenario, &out, no_figures),
+            animate,
+        } => commands::run::run(&scenario, &out, no_figures, animate),
         Command::Stability {
             scenario,
             lo,
@@ -187,6 +219,7 @@ fn dispatch(command: Command) -> Result<(), String> {
             encoder_bits,
             rate,
             duration,
+            supervisor,
             out,
         } => {
             let spec = SweepSpec {
@@ -200,10 +233,30 @@ fn dispatch(command: Command) -> Result<(), String> {
                 encoder_bits,
                 rate_hz: rate,
                 duration,
+                supervisor,
             };
             commands::sweep::sweep(&scenario, &spec, &out)
         }
         Command::Bench { rate, repeat } => commands::bench::bench(rate, repeat),
+        Command::Faults {
+            out,
+            soak_seconds,
+            fault_time,
+            seed,
+            no_animate,
+            snapshot,
+        } => commands::faults::faults(
+            &out,
+            &commands::faults::FaultsOptions {
+                spec: host_sim::fault_matrix::MatrixSpec {
+                    fault_time,
+                    soak_seconds,
+                    seed,
+                },
+                animate: !no_animate,
+                snapshot,
+            },
+        ),
         Command::List => commands::catalog::list(),
         Command::Show { scenario } => commands::catalog::show(&scenario),
         Command::Model { params, q, qd } => commands::model::model(&params, &q, &qd),

@@ -2,6 +2,7 @@
 //! figures for the README.
 
 use crate::sim::{Outcome, RunResult, Sample};
+use crate::supervision::SupervisorMetrics;
 use crate::sweep::SweepRun;
 use serde::Serialize;
 use std::io::Write;
@@ -99,6 +100,9 @@ pub struct Metrics {
     pub control_evaluations: u64,
     /// Wall-clock time of the simulation loop, s.
     pub wall_seconds: f64,
+    /// What the supervisor saw and did (absent without an enabled `[supervisor]`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub supervisor: Option<SupervisorMetrics>,
 }
 
 impl Metrics {
@@ -133,6 +137,7 @@ impl Metrics {
             peak_tau_nm: peak,
             control_evaluations: run.control_evaluations,
             wall_seconds: run.wall_seconds,
+            supervisor: run.supervision.clone(),
         }
     }
 

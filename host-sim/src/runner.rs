@@ -2,6 +2,7 @@
 
 use crate::output::{write_csv, Metrics};
 use crate::plots;
+use crate::plots::animate::{animate, AnimationSpec, Scene};
 use crate::scenario::{Scenario, SubTaskSpec};
 use crate::sim::{run, RunOptions, RunResult};
 use std::path::Path;
@@ -42,4 +43,34 @@ pub fn run_and_write(scenario: &Scenario, out: &Path, figures: bool) -> Result<W
         run: result,
         figures: stems,
     })
+}
+
+/// Writes `<name>.gif`: the arm moving over the default window of `run` (around the fault's
+/// start or the first event; see [`AnimationSpec::around`]). Returns the file and its frames.
+pub fn animate_run(
+    scenario: &Scenario,
+    run: &RunResult,
+    out: &Path,
+) -> Result<(std::path::PathBuf, usize), String> {
+    let (geometry, _) = scenario.plant.resolve()?;
+    let events = run
+        .supervision
+        .as_ref()
+        .map(|m| m.events.clone())
+        .unwrap_or_default();
+    let around = run
+        .supervision
+        .as_ref()
+        .and_then(|m| m.fault_start.or(m.first_event_time));
+    let end = run.samples.last().map_or(0.0, |s| s.t);
+    let spec = AnimationSpec::around(around, end);
+    let path = out.join(format!("{}.gif", scenario.name));
+    let scene = Scene {
+        title: &scenario.name,
+        link_lengths: geometry.link_lengths,
+        wall: scenario.faults.as_ref().and_then(|f| f.collision),
+        events: &events,
+    };
+    let frames = animate(&path, &scene, &run.samples, &spec)?;
+    Ok((path, frames))
 }

@@ -7,6 +7,7 @@
 
 use crate::faults::FaultSpec;
 use crate::plant::ArmParams;
+use crate::supervision::SupervisorSpec;
 use controller_core::model::dynamics::CoriolisForm;
 use controller_core::plant::Plant;
 use controller_core::{
@@ -54,6 +55,9 @@ pub struct Scenario {
     /// Injected faults (sampled-data mode only); see [`crate::faults`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub faults: Option<FaultSpec>,
+    /// The supervisor and its reactions (sampled-data mode only); see [`crate::supervision`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub supervisor: Option<SupervisorSpec>,
 }
 
 fn default_output_period() -> f64 {
@@ -640,6 +644,9 @@ impl Scenario {
         }
         if let Some(f) = &self.faults {
             f.validate()?;
+        }
+        if let Some(s) = self.supervisor.as_ref().filter(|s| s.enabled) {
+            s.setup(self)?;
         }
         Ok(())
     }

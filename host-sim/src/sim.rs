@@ -4,6 +4,7 @@
 use crate::faults::Injector;
 use crate::ode::{Dopri5, OdeError, OdeStats};
 use crate::scenario::{Built, NoiseSpec, Scenario, SimulationSpec};
+use crate::supervision::{Monitor, ReactionState, SupervisorMetrics, Truth};
 use controller_core::model::dynamics;
 use controller_core::model::trig::JointTrig;
 use controller_core::plant::{Plant, PlantError};
@@ -51,6 +52,11 @@ pub struct Sample {
     pub contact_force: [f64; 2],
     /// How deep the tip is in the wall, m. Not in the CSV.
     pub penetration: f64,
+    /// The supervisor's residual change d = r_f − baseline on the last tick, N·m (zero
+    /// without a supervisor). Not in the CSV.
+    pub residual_change: [f64; 3],
+    /// What the supervisor's reactions are doing. Not in the CSV.
+    pub reaction: ReactionState,
 }
 
 /// How the run ended.
@@ -81,6 +87,8 @@ pub struct RunResult {
     pub ode_stats: OdeStats,
     /// Wall-clock time of the simulation loop, s.
     pub wall_seconds: f64,
+    /// What the supervisor saw and did (None: no `[supervisor]` enabled).
+    pub supervision: Option<SupervisorMetrics>,
 }
 
 /// Why a right-hand side or a step failed.
@@ -127,6 +135,8 @@ struct Recorder<'a> {
     true_phi: ParameterVector<f64>,
     samples: Vec<Sample>,
     keep: bool,
+    /// The supervisor's last change and reaction state (logged with each sample).
+    supervision: ([f64; 3], ReactionState),
 }
 
 impl Recorder<'_> {
@@ -188,6 +198,8 @@ impl Recorder<'_> {
             theta_measured: (*theta_measured).into(),
             contact_force: report.contact.force.into(),
             penetration: report.contact.penetration,
+            residual_change: self.supervision.0,
+            reaction: self.supervision.1,
         });
         e.norm()
     }
@@ -228,6 +240,38 @@ pub fn run_built(scenario: &Scenario, built: &Built, options: RunOptions) -> Res
         true_phi: built.plant.params.to_vector(),
         samples: Vec::with_capacity(if options.no_samples { 0 } else { n_out + 1 }),
         keep: !options.no_samples,
+        supervision: ([0.0; 3], ReactionState::None),
+    };
+    let monitor = match (&scenario.supervisor, &scenario.simulation) {
+        (Some(spec), SimulationSpec::Sampled { rate_hz, .. }) if spec.enabled => {
+            let setup = spec
+                .setup(scenario)
+                .map_err(|(f, m)| format!("scenario `{}`: field `{f}`: {m}", scenario.name))?;
+            let quiet_until = crate::supervision::fault_start(
+                scenario
+                    .faults
+                    .as_ref()
+                    .map(|f| crate::faults::FaultSpec {
+                        collision: None,
+                        ..f.clone()
+                    })
+                    .as_ref(),
+                None,
+                *rate_hz,
+            );
+            Some(Monitor::new(
+                setup,
+                *rate_hz,
+                quiet_until.unwrap_or(f64::INFINITY),
+            )?)
+        }
+        (Some(spec), SimulationSpec::Continuous { .. }) if spec.enabled => {
+            return Err(format!(
+                "scenario `{}`: field `supervisor`: needs `simulation.mode = \"sampled\"`",
+                scenario.name
+            ))
+        }
+        _ => None,
     };
     let theta0 = Vector3::from(scenario.initial.theta);
     let dtheta0 = Vector3::from(scenario.initial.dtheta);
@@ -256,6 +300,7 @@ pub fn run_built(scenario: &Scenario, built: &Built, options: RunOptions) -> Res
             (theta0, dtheta0),
             (rate_hz, max_substep, delay_samples),
             options,
+            monitor,
         ),
     };
     let mut result = result;
@@ -373,6 +418,7 @@ fn run_continuous(
         control_evaluations: evaluations,
         ode_stats: ode.stats,
         wall_seconds: 0.0,
+        supervision: None,
     }
 }
 
@@ -444,6 +490,7 @@ fn run_sampled(
     (theta0, dtheta0): (Vector3<f64>, Vector3<f64>),
     (rate_hz, max_substep, delay_samples): (f64, f64, u32),
     options: RunOptions,
+    mut monitor: Option<Monitor>,
 ) -> RunResult {
     let mut plant = built.plant;
     let mut injector = Injector::new(scenario.faults.as_ref(), rate_hz);
@@ -462,10 +509,17 @@ fn run_sampled(
     let mut steps = 0u64;
     let mut tau = Vector3::zeros();
     let out_time = |j: u64| grid_time(j, dt_out);
-    let integrate = |plant: &Plant<f64>, y: &SVector<f64, 6>, t0: f64, t1: f64, tau: &Vector3<f64>| {
-        let n = ((t1 - t0) / max_substep - 1e-9).ceil().max(1.0) as u32;
-        plant.advance(t0, y, t1 - t0, n, |_| *tau)
-    };
+    // A held brake: the arm does not move.
+    let integrate =
+        |plant: &Plant<f64>, y: &SVector<f64, 6>, t0: f64, t1: f64, tau: &Vector3<f64>, held: bool| {
+            if held {
+                let mut still = *y;
+                still.fixed_rows_mut::<3>(3).fill(0.0);
+                return Ok(still);
+            }
+            let n = ((t1 - t0) / max_substep - 1e-9).ceil().max(1.0) as u32;
+            plant.advance(t0, y, t1 - t0, n, |_| *tau)
+        };
     'ticks: for k in 0..=n_ticks {
         let t_k = grid_time(k, ts);
         let theta = y.fixed_rows::<3>(0).into_owned();
@@ -482,23 +536,32 @@ fn run_sampled(
                     recorder.true_phi = plant.params.to_vector();
                 }
             }
+            // A running reaction replaces the controller's torque.
+            let reaction = if faults.skip_step {
+                None
+            } else {
+                monitor.as_mut().and_then(|m| m.command(k, &mt, &mdt, &phi_k))
+            };
             let result = if faults.skip_step {
                 // Missed deadline: the previous τ stays on the drive, φ̂ is not updated.
-                Err(None)
+                Ok(None)
+            } else if let Some(torque) = reaction {
+                Ok(Some(torque))
             } else {
+                steps += 1;
                 controller
                     .step_at(&mt, &mdt, t_k, &built.trajectory)
-                    .map_err(Some)
+                    .map(|out| Some(out.torque))
             };
             match result {
-                Err(None) => {}
-                Ok(out) if delay_samples == 0 => tau = out.torque,
-                Ok(out) => {
+                Ok(None) => {}
+                Ok(Some(torque)) if delay_samples == 0 => tau = torque,
+                Ok(Some(torque)) => {
                     // One period of computational delay: τₖ is applied at t_{k+1}.
                     tau = pending;
-                    pending = out.torque;
+                    pending = torque;
                 }
-                Err(Some(e)) => {
+                Err(e) => {
                     outcome = Outcome::Failed {
                         t: t_k,
                         reason: SimFailure::Controller(e).to_string(),
@@ -506,10 +569,21 @@ fn run_sampled(
                     break;
                 }
             }
-            if !faults.skip_step {
-                steps += 1;
+            if let Some(m) = monitor.as_mut() {
+                let report = plant.report(t_k, &theta, &dtheta, &tau);
+                let truth = Truth {
+                    t: t_k,
+                    tip: report.tip_position,
+                    desired: built.trajectory.sample(t_k).position,
+                    velocity: dtheta,
+                    contact_force: plant.faults.wall.map(|_| report.contact.force),
+                    penetration: report.contact.penetration,
+                };
+                m.observe(k, &mt, &mdt, &tau, &phi_k, &truth);
+                recorder.supervision = (m.change(), m.state());
             }
         }
+        let held = monitor.as_ref().is_some_and(Monitor::held);
         // Outputs in [t_k, t_{k+1}) (and the final one at t_end).
         let t_next = if k < n_ticks { grid_time(k + 1, ts) } else { t_end };
         let mut t = t_k;
@@ -517,7 +591,7 @@ fn run_sampled(
         while out_time(next_out) < t_next - 1e-12 || (k == n_ticks && out_time(next_out) <= t_end + 1e-12) {
             let t_o = out_time(next_out).max(t);
             if t_o > t {
-                match integrate(&plant, &state, t, t_o, &tau) {
+                match integrate(&plant, &state, t, t_o, &tau, held) {
                     Ok(s) => state = s,
                     Err(_) => {
                         outcome = Outcome::Failed {
@@ -551,7 +625,7 @@ fn run_sampled(
             break;
         }
         if t_next > t {
-            match integrate(&plant, &state, t, t_next, &tau) {
+            match integrate(&plant, &state, t, t_next, &tau, held) {
                 Ok(s) => state = s,
                 Err(_) => {
                     outcome = Outcome::Failed {
@@ -577,6 +651,9 @@ fn run_sampled(
         control_evaluations: steps,
         ode_stats: OdeStats::default(),
         wall_seconds: 0.0,
+        supervision: monitor.map(|m| {
+            SupervisorMetrics::from_record(&m.record, m.threshold(), scenario.faults.as_ref(), rate_hz)
+        }),
     }
 }
 

@@ -5,9 +5,11 @@ use crate::output::Metrics;
 use crate::plant::min_inertia_eigenvalue;
 use crate::scenario::{NoiseSpec, Scenario, SimulationSpec};
 use crate::sim::{run, Outcome, RunOptions};
+use crate::supervision::{SupervisorModel, SupervisorSpec};
 use rand::{RngExt, SeedableRng};
 use rayon::prelude::*;
 use serde::Serialize;
+use std::collections::BTreeMap;
 
 /// The distributions a sweep draws from (all independent).
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -33,6 +35,9 @@ pub struct SweepSpec {
     pub rate_hz: f64,
     /// Simulated time per run, s.
     pub duration: f64,
+    /// Run the supervisor (`[supervisor] enabled = true`, reactions on) handed the base
+    /// scenario's nominal φ, and count its events (all are false alarms: no fault is injected).
+    pub supervisor: bool,
 }
 
 impl Default for SweepSpec {
@@ -48,6 +53,7 @@ impl Default for SweepSpec {
             encoder_bits: 14,
             rate_hz: 10_000.0,
             duration: 50.0,
+            supervisor: false,
         }
     }
 }
@@ -105,6 +111,16 @@ pub fn draw(base: &Scenario, spec: &SweepSpec, index: usize) -> Result<Scenario,
         }
     }
     let p = drawn.ok_or("no physically valid parameter draw in 100 tries: reduce the spread")?;
+    if spec.supervisor {
+        let sup = s.supervisor.get_or_insert_with(SupervisorSpec::default);
+        sup.enabled = true;
+    }
+    if let Some(sup) = s.supervisor.as_mut().filter(|s| s.enabled) {
+        // The supervisor knows the nominal arm, not the drawn one.
+        if sup.model == SupervisorModel::Identified && sup.parameters.is_none() {
+            sup.parameters = Some(nominal.to_vector().into());
+        }
+    }
     s.plant.m = None;
     s.plant.lc = None;
     s.plant.inertia = None;
@@ -214,6 +230,51 @@ pub struct Summary {
     pub max_ys_after_10s: Spread,
     /// max over joints of peak |τᵢ|, N·m.
     pub peak_tau_nm: Spread,
+    /// The supervisor's events over every run (None: it did not run).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub supervisor: Option<SweepSupervision>,
+}
+
+/// What the supervisor reported over a sweep.
+#[derive(Debug, Clone, Serialize)]
+pub struct SweepSupervision {
+    /// Runs the supervisor ran in.
+    pub runs: usize,
+    /// Runs with at least one event.
+    pub runs_with_events: usize,
+    /// Events before any fault started (no fault is injected: every event).
+    pub false_alarms: usize,
+    /// Events by kind.
+    pub events_by_kind: BTreeMap<String, usize>,
+    /// The first event's time of each run that had one, s.
+    pub first_event_times: Vec<f64>,
+    /// The largest |change| / threshold per joint while armed, over every run (1 fires).
+    pub quiet_peak_ratio: [f64; 3],
+}
+
+/// The supervisor's events over `runs` (None if it ran in none).
+fn supervision(runs: &[SweepRun]) -> Option<SweepSupervision> {
+    let metrics: Vec<_> = runs
+        .iter()
+        .filter_map(|r| r.metrics.supervisor.as_ref())
+        .collect();
+    if metrics.is_empty() {
+        return None;
+    }
+    let mut events_by_kind = BTreeMap::new();
+    for e in metrics.iter().flat_map(|m| &m.events) {
+        *events_by_kind.entry(e.label()).or_insert(0) += 1;
+    }
+    Some(SweepSupervision {
+        runs: metrics.len(),
+        runs_with_events: metrics.iter().filter(|m| !m.events.is_empty()).count(),
+        false_alarms: metrics.iter().map(|m| m.false_alarms).sum(),
+        events_by_kind,
+        first_event_times: metrics.iter().filter_map(|m| m.first_event_time).collect(),
+        quiet_peak_ratio: metrics.iter().fold([0.0; 3], |acc, m| {
+            [0, 1, 2].map(|i| acc[i].max(m.quiet_peak_ratio[i]))
+        }),
+    })
 }
 
 /// Summarises finished runs.
@@ -230,6 +291,7 @@ pub fn summarize(spec: &SweepSpec, runs: &[SweepRun]) -> Summary {
         ys_final: Spread::of(&get(&|m| m.ys_final)),
         max_ys_after_10s: Spread::of(&get(&|m| m.max_ys_after_10s.unwrap_or(f64::NAN))),
         peak_tau_nm: Spread::of(&get(&|m| m.peak_tau_nm.iter().copied().fold(0.0, f64::max))),
+        supervisor: supervision(runs),
     }
 }
 
@@ -257,6 +319,37 @@ mod tests {
             assert!(a.noise.as_ref().is_some_and(|n| n.encoder_bits == Some(14)));
         }
         assert_ne!(draw(&base, &spec, 0).ok(), draw(&base, &spec, 1).ok());
+    }
+
+    #[test]
+    fn a_supervised_sweep_hands_every_draw_the_nominal_phi_and_counts_its_events() {
+        let base = load("paper-set2").unwrap_or_else(|e| panic!("{e}"));
+        let spec = SweepSpec {
+            runs: 2,
+            duration: 4.0,
+            supervisor: true,
+            ..SweepSpec::default()
+        };
+        let (_, nominal) = base.plant.resolve().unwrap_or_else(|e| panic!("{e}"));
+        let nominal: [f64; 12] = nominal.to_vector().into();
+        let drawn = draw(&base, &spec, 0).unwrap_or_else(|e| panic!("{e}"));
+        let sup = drawn.supervisor.clone().unwrap_or_default();
+        assert!(sup.enabled);
+        assert_eq!(sup.parameters, Some(nominal), "the nominal φ, not the drawn one");
+        let (_, truth) = drawn.plant.resolve().unwrap_or_else(|e| panic!("{e}"));
+        assert_ne!(<[f64; 12]>::from(truth.to_vector()), nominal);
+        let runs = sweep(&base, &spec, &|| {}).unwrap_or_else(|e| panic!("{e}"));
+        let s = summarize(&spec, &runs)
+            .supervisor
+            .unwrap_or_else(|| panic!("no supervisor"));
+        assert_eq!((s.runs, s.false_alarms, s.runs_with_events), (2, 0, 0));
+        assert!(
+            s.quiet_peak_ratio.iter().all(|r| *r > 0.0 && *r < 1.0),
+            "{:?}",
+            s.quiet_peak_ratio
+        );
+        let plain = summarize(&SweepSpec::default(), &[]);
+        assert!(plain.supervisor.is_none());
     }
 
     #[test]

@@ -281,3 +281,95 @@ fn robustness_writes_its_comparison_figures_and_metrics() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn run_with_a_supervisor_writes_its_metrics_and_animate_draws_a_gif() {
+    // The fault matrix's wall: the tip meets it at 14.24 s going −X at 0.1 m/s.
+    let dir = scratch("supervised");
+    let file = dir.join("wall.toml");
+    std::fs::write(
+        &file,
+        "base = \"paper-set2-sampled-10k\"\nduration = 14.8\n[noise]\ntheta_std = 1e-4\ndtheta_std = 0.01\n\
+         encoder_bits = 14\nseed = 1\n[faults.collision]\ntime = 13.0\npoint = [0.49, 0.6]\nnormal = [1.0, 0.0]\n\
+         stiffness = 1e4\ndamping = 50.0\n[supervisor]\nenabled = true\n",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let out = bin()
+        .arg("run")
+        .arg(&file)
+        .arg("--out")
+        .arg(&dir)
+        .args(["--no-figures", "--animate"])
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        stdout.contains("supervisor: 1 event(s): collision on joint 3"),
+        "{stdout}"
+    );
+    let metrics: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("wall_metrics.json")).unwrap_or_else(|e| panic!("{e}")),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let s = &metrics["supervisor"];
+    assert_eq!(s["events"][0]["kind"], "collision");
+    assert_eq!(s["events"][0]["joint"], 3);
+    let t = s["events"][0]["time"].as_f64().unwrap_or(f64::NAN);
+    assert_eq!(s["first_event_time"].as_f64(), Some(t));
+    let latency = s["detection_latency"].as_f64().unwrap_or(f64::NAN);
+    assert!(latency > 0.0 && latency < 0.02, "{latency}");
+    assert!(s["tip_deviation_at_detection"].as_f64().is_some_and(|d| d < 0.01));
+    assert!(s["peak_contact_force"].as_f64().is_some_and(|f| f > 0.0));
+    assert!(s["stopped_at"].as_f64().is_some_and(|r| r > t));
+    assert_eq!(s["false_alarms"], 0);
+    let gif = std::fs::read(dir.join("wall.gif")).unwrap_or_else(|e| panic!("{e}"));
+    assert!(gif.starts_with(b"GIF89a"), "not a GIF");
+    assert!(gif.len() > 10_000, "{} bytes", gif.len());
+    // A paper run without the table writes no supervisor object.
+    let plain = bin()
+        .args(["run", "paper-set2-sampled-10k", "--no-figures", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(plain.status.success());
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn faults_writes_the_summary_table_and_figures() {
+    let dir = scratch("faults");
+    let out = bin()
+        .args(["faults", "--soak-seconds", "0", "--no-animate", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: Value = serde_json::from_str(
+        &std::fs::read_to_string(dir.join("faults_summary.json")).unwrap_or_else(|e| panic!("{e}")),
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
+    let rows = summary["rows"].as_array().unwrap_or_else(|| panic!("no rows"));
+    assert_eq!(rows.len(), 34, "17 cases, reporting only and with reactions");
+    for r in rows {
+        for key in [
+            "events",
+            "first_event_time",
+            "detection_latency",
+            "tip_deviation_at_detection",
+            "peak_contact_force",
+            "stopped_at",
+            "false_alarms",
+        ] {
+            assert!(r.get(key).is_some(), "{}: no {key}", r["name"]);
+        }
+        assert_eq!(r["as_expected"], true, "{}", r["name"]);
+    }
+    assert!(summary["soak"].is_null());
+    let table = std::fs::read_to_string(dir.join("faults_table.md")).unwrap_or_else(|e| panic!("{e}"));
+    assert!(table.contains("| stuck_encoder | 2 |"), "{table}");
+    for stem in ["faults_residual", "faults_tip_deviation", "faults_contact_force"] {
+        assert!(dir.join(format!("{stem}.png")).exists(), "{stem}");
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -6,6 +6,7 @@
 //! | `paper` | [`paper`] |
 //! | `robustness` | [`robustness`] |
 //! | `run` | [`run`] |
+//! | `faults` | [`faults`] |
 //! | `list`, `show` | [`catalog`] |
 //! | `stability` | [`stability`] |
 //! | `sweep` | [`sweep`] |
@@ -14,6 +15,7 @@
 
 pub mod bench;
 pub mod catalog;
+pub mod faults;
 pub mod model;
 pub mod paper;
 pub mod robustness;

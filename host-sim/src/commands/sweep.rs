@@ -61,6 +61,12 @@ pub fn sweep(name: &str, spec: &SweepSpec, out: &Path) -> Result<(), String> {
             s.median, s.p95, s.max
         );
     }
+    if let Some(sup) = &summary.supervisor {
+        println!(
+            "supervisor: {} runs, {} with events, {} false alarms {:?}; largest |change|/threshold while armed {:.2?}",
+            sup.runs, sup.runs_with_events, sup.false_alarms, sup.events_by_kind, sup.quiet_peak_ratio
+        );
+    }
     let csv_path = out.join("sweep.csv");
     write_sweep_csv(&csv_path, &runs)?;
     let json = out.join("sweep_summary.json");

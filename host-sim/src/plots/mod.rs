@@ -2,8 +2,11 @@
 //! crate, so no system font is needed.
 //!
 //! This file draws charts and histograms; [`run`] has the figures of one run, [`paper`] the
-//! paper's figures from the runs of `host-sim paper`.
+//! paper's figures from the runs of `host-sim paper`, [`faults`] those of the fault matrix and
+//! [`animate`] the arm's motion as an animated GIF.
 
+pub mod animate;
+pub mod faults;
 pub mod paper;
 pub mod run;
 
@@ -130,6 +133,39 @@ pub fn save(base: &Path, panels: &[Chart], size: (u32, u32)) -> Result<(), Strin
     Ok(())
 }
 
+/// Writes `<base>.png` and `<base>.svg` with the panels in a grid of `columns`, row by row.
+pub fn save_grid(base: &Path, panels: &[Chart], columns: usize, size: (u32, u32)) -> Result<(), String> {
+    register_font();
+    let columns = columns.max(1);
+    let png = base.with_extension("png");
+    let svg = base.with_extension("svg");
+    {
+        let root = BitMapBackend::new(&png, size).into_drawing_area();
+        draw_grid(&root, panels, columns).map_err(|e| format!("{}: {e}", png.display()))?;
+        root.present().map_err(|e| format!("{}: {e}", png.display()))?;
+    }
+    {
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
+        draw_grid(&root, panels, columns).map_err(|e| format!("{}: {e}", svg.display()))?;
+        root.present().map_err(|e| format!("{}: {e}", svg.display()))?;
+    }
+    Ok(())
+}
+
+fn draw_grid<DB: DrawingBackend>(
+    root: &DrawingArea<DB, Shift>,
+    panels: &[Chart],
+    columns: usize,
+) -> Result<(), String> {
+    root.fill(&WHITE).map_err(|e| e.to_string())?;
+    let rows = panels.len().div_ceil(columns).max(1);
+    let areas = root.split_evenly((rows, columns));
+    for (area, chart) in areas.iter().zip(panels) {
+        draw_chart(area, chart)?;
+    }
+    Ok(())
+}
+
 fn draw_panels<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, panels: &[Chart]) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let areas = root.split_evenly((panels.len().max(1), 1));
@@ -236,6 +272,9 @@ where
             anno.label(s.label.as_str())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
         }
+    }
+    if chart.series.iter().all(|s| s.label.is_empty()) {
+        return Ok(());
     }
     ctx.configure_series_labels()
         .background_style(WHITE.mix(0.85))
