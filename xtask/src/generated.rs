@@ -61,6 +61,9 @@ pub enum Source {
     Robustness,
     /// The HIL fault tests (`firmware-example/tests/hil_faults.rs`): `<target>/tmp/hil_faults/*.json`.
     HilFaults,
+    /// The supervision fault matrix (`host-sim/tests/supervision.rs`, the runs of `host-sim
+    /// faults` with the one-hour soak): `<target>/tmp/faults/faults_summary.json`.
+    Faults,
 }
 
 /// The `host-sim stability` runs the stability sections show: (output folder name, args).
@@ -81,6 +84,11 @@ pub fn host_sim_dir() -> PathBuf {
 
 fn hil_dir() -> PathBuf {
     target_dir().join("tmp").join("hil_faults")
+}
+
+/// Where host-sim's supervision test leaves the fault matrix.
+pub fn faults_dir() -> PathBuf {
+    target_dir().join("tmp").join("faults")
 }
 
 /// `cargo run --profile ci -p host-sim -- <args>` (the ci profile: optimised, no fat LTO;
@@ -110,7 +118,7 @@ impl Source {
                 }
                 Ok(())
             }
-            Source::Sweep => host_sim(&["sweep", "--out", &sub("sweep")]),
+            Source::Sweep => host_sim(&["sweep", "--supervisor", "--out", &sub("sweep")]),
             Source::Robustness => host_sim(&["robustness", "--out", &sub("robustness")]),
             Source::HilFaults => {
                 let _ = std::fs::remove_dir_all(hil_dir());
@@ -122,6 +130,18 @@ impl Source {
                     "firmware-example",
                     "--test",
                     "hil_faults",
+                ]))
+            }
+            Source::Faults => {
+                let _ = std::fs::remove_dir_all(faults_dir());
+                sh(cargo().args([
+                    "test",
+                    "--profile",
+                    "ci",
+                    "-p",
+                    "host-sim",
+                    "--test",
+                    "supervision",
                 ]))
             }
         }
@@ -138,6 +158,7 @@ pub struct Inputs {
     pub sweep: Option<Value>,
     pub robustness: Option<Value>,
     pub hil: BTreeMap<String, Value>,
+    pub faults: Option<Value>,
 }
 
 fn read_json(path: &std::path::Path) -> Option<Value> {
@@ -159,6 +180,7 @@ impl Inputs {
             paper: read_json(&dir.join("paper/paper_metrics.json")),
             sweep: read_json(&dir.join("sweep/sweep_summary.json")),
             robustness: read_json(&dir.join("robustness/robustness_metrics.json")),
+            faults: read_json(&faults_dir().join("faults_summary.json")),
             ..Inputs::default()
         };
         for (name, _) in STABILITY_RUNS {
@@ -238,7 +260,7 @@ pub const GENERATORS: [Generator; 16] = [
 ];
 
 /// More generators rendered from the same sources (kept apart so the table above stays short).
-pub const MORE: [Generator; 3] = [
+pub const MORE: [Generator; 5] = [
     g(
         "stability-table",
         Source::Stability,
@@ -252,6 +274,18 @@ pub const MORE: [Generator; 3] = [
         super::readme::porting_budget,
     ),
     g("bench-host", Source::Bench, false, super::readme::bench_host),
+    g(
+        "fault-bounds",
+        Source::Faults,
+        true,
+        super::readme_faults::fault_bounds,
+    ),
+    g(
+        "fault-matrix",
+        Source::Faults,
+        true,
+        super::readme_faults::fault_matrix,
+    ),
 ];
 
 pub fn generator(name: &str) -> Option<&'static Generator> {
@@ -466,7 +500,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
             }
             "-h" | "--help" => {
                 println!(
-                    "usage: cargo xtask readme [--no-run] [bench|qemu|paper|stability|sweep|robustness|hil]…"
+                    "usage: cargo xtask readme [--no-run] [bench|qemu|paper|stability|sweep|robustness|hil|faults]…"
                 );
                 println!("  runs the commands that measure the generated sections' numbers, then rewrites");
                 println!(
@@ -489,6 +523,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
                 "sweep" => Source::Sweep,
                 "robustness" => Source::Robustness,
                 "hil" => Source::HilFaults,
+                "faults" => Source::Faults,
                 other => return Err(format!("unknown source `{other}` (try --help)")),
             }),
         }

@@ -12,6 +12,7 @@ mod emulator;
 mod generated;
 mod qemu;
 mod readme;
+mod readme_faults;
 mod setup;
 mod test;
 

@@ -318,7 +318,7 @@ pub fn sweep_summary(i: &Inputs, _: &str) -> Result<String, String> {
     Ok(format!(
         "**Sweep.** `host-sim sweep`: {:.0} runs (parameters ±{:.0} %, θ(0) ±{} rad, θ̇(0) ±{} rad/s, σ_θ = {:e} \
          rad, σ_θ̇ = {} rad/s, {:.0}-bit encoder, {:.0} kHz, {:.0} s each, seed {:.0}): {}; ‖e(end)‖ median {:.1e} m, \
-         max {:.1e} m; |y_s(end)| median {:.1e} rad, max {:.1e} rad.\n",
+         max {:.1e} m; |y_s(end)| median {:.1e} rad, max {:.1e} rad.{}\n",
         num(v, "/spec/runs")?,
         num(v, "/spec/parameter_spread")? * 100.0,
         num(v, "/spec/initial_angle_spread")?,
@@ -338,6 +338,13 @@ pub fn sweep_summary(i: &Inputs, _: &str) -> Result<String, String> {
         num(v, "/e_final_m/max")?,
         num(v, "/ys_final/median")?,
         num(v, "/ys_final/max")?,
+        match v.get("supervisor") {
+            Some(_) => format!(
+                " Supervised (`--supervisor`, the nominal φ handed to every run): {:.0} events.",
+                num(v, "/supervisor/false_alarms")?
+            ),
+            None => String::new(),
+        },
     ))
 }
 

@@ -43,6 +43,7 @@ pub fn run_all() -> Result<(), String> {
     // The HIL fault tests record what they measure there; start from nothing so that a
     // stale file cannot pass for a fresh measurement.
     let _ = std::fs::remove_dir_all(crate::setup::target_dir().join("tmp").join("hil_faults"));
+    let _ = std::fs::remove_dir_all(crate::generated::faults_dir());
     sh(&mut test)?;
     crate::qemu::check_in_test()?;
     crate::bench::check_in_test()?;
@@ -57,8 +58,33 @@ pub fn run_all() -> Result<(), String> {
             source.produce()?;
         }
     }
-    generated::check(&generated::Inputs::load())?;
+    let inputs = generated::Inputs::load();
+    no_false_alarms_in_the_sweep(&inputs)?;
+    generated::check(&inputs)?;
     Ok(())
+}
+
+/// Issue 11 §4: the supervised Monte-Carlo sweep (`host-sim sweep --supervisor`, 100 runs with
+/// ±20 % parameter errors) raises no event (every event is a false alarm: no fault is injected).
+fn no_false_alarms_in_the_sweep(inputs: &crate::generated::Inputs) -> Result<(), String> {
+    let Some(sweep) = &inputs.sweep else {
+        return Ok(());
+    };
+    let supervisor = sweep
+        .get("supervisor")
+        .ok_or("sweep_summary.json has no `supervisor` (run `host-sim sweep --supervisor`)")?;
+    let alarms = supervisor.get("false_alarms").and_then(serde_json::Value::as_u64);
+    if alarms == Some(0) {
+        eprintln!("xtask test: the supervised sweep raised no false alarm");
+        Ok(())
+    } else {
+        Err(format!(
+            "the supervised sweep raised false alarms: {}",
+            supervisor
+                .get("events_by_kind")
+                .map_or(String::new(), |v| v.to_string())
+        ))
+    }
 }
 
 pub fn run(args: &[String]) -> Result<(), String> {

@@ -122,4 +122,4 @@ const ANIMATED: [&str; 4] = [
 ];
 
 /// The animations `--snapshot` copies for the README.
-const SNAPSHOT_GIFS: [&str; 2] = ["collision-j3-on", "stuck-encoder-j2-on"];
+const SNAPSHOT_GIFS: [&str; 1] = ["collision-j3-on"];

@@ -18,20 +18,20 @@ pub struct AnimationSpec {
     pub to: f64,
     /// Simulated time between frames, s.
     pub frame_time: f64,
-    /// Display time of a frame, ms (with `frame_time` = 20 ms and 40 ms: half speed).
+    /// Display time of a frame, ms (twice `frame_time`: half speed).
     pub frame_delay_ms: u32,
     /// Pixels.
     pub size: (u32, u32),
 }
 
 impl AnimationSpec {
-    /// Half speed, 25 frames per second, over [from, to].
+    /// Half speed, 16.7 frames per second, over [from, to].
     pub fn half_speed(from: f64, to: f64) -> Self {
         Self {
             from,
             to,
-            frame_time: 0.02,
-            frame_delay_ms: 40,
+            frame_time: 0.03,
+            frame_delay_ms: 60,
             size: (420, 400),
         }
     }

@@ -109,7 +109,7 @@ pub fn fault_figures(dir: &Path, rows: &[Row], kept: &[(Case, Vec<Sample>)]) -> 
         ));
         if let Some(d) = detected {
             series.push(Series::dashed(
-                "",
+                label("detected".into()),
                 PALETTE[3],
                 vec![((d - start) * 1e3, -1.5), ((d - start) * 1e3, 1.5)],
             ));
@@ -135,7 +135,7 @@ pub fn fault_figures(dir: &Path, rows: &[Row], kept: &[(Case, Vec<Sample>)]) -> 
         });
     }
     let stem = "faults_residual";
-    save_grid(&dir.join(stem), &panels, 3, (1500, 1200))?;
+    save_grid(&dir.join(stem), &panels, 3, (1350, 1080))?;
     stems.push(stem.to_string());
 
     // Tip off the path: reporting only (the fault unchecked) against the reactions.
@@ -185,7 +185,7 @@ pub fn fault_figures(dir: &Path, rows: &[Row], kept: &[(Case, Vec<Sample>)]) -> 
         });
     }
     let stem = "faults_tip_deviation";
-    save_grid(&dir.join(stem), &panels, 3, (1500, 800))?;
+    save_grid(&dir.join(stem), &panels, 3, (1350, 720))?;
     stems.push(stem.to_string());
 
     // The wall: contact force and penetration, with and without the reflex.
