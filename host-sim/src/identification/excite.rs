@@ -438,6 +438,7 @@ pub fn scenario(
             seed: noise_seed,
         }),
         faults: None,
+        supervisor: None,
     }
 }
 
