@@ -363,15 +363,18 @@ impl<T: Real> Trajectory<T> for QuinticMove<T> {
     }
 }
 
-/// Any of the shipped trajectories, chosen at run time.
+/// Any of the shipped trajectories, chosen at run time (externally tagged in serde:
+/// `{ circle = { .. } }`, `{ hold = [x, z] }`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum AnyTrajectory<T> {
     /// See [`Circle`].
     Circle(Circle<T>),
     /// See [`QuinticMove`].
     Quintic(QuinticMove<T>),
-    /// Hold one point.
+    /// Hold one point [x, z] in m.
     Hold([T; 2]),
 }
 
