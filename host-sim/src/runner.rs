@@ -2,8 +2,9 @@
 
 use crate::output::{write_csv, Metrics};
 use crate::plots;
-use crate::scenario::{Scenario, SubTaskSpec};
+use crate::scenario::Scenario;
 use crate::sim::{run, RunOptions, RunResult};
+use controller_core::{AnySubTask, JointTarget};
 use std::path::Path;
 
 /// What a written run produced.
@@ -31,8 +32,8 @@ pub fn run_and_write(scenario: &Scenario, out: &Path, figures: bool) -> Result<W
     if figures && !result.samples.is_empty() {
         let built = scenario.build().map_err(|(f, m)| format!("{f}: {m}"))?;
         let true_phi: [f64; 12] = built.plant.params.to_vector().into();
-        let target = match scenario.subtask {
-            SubTaskSpec::JointTarget { joint, target } => Some((joint as usize - 1, target)),
+        let target = match built.monitored_subtask {
+            Some(AnySubTask::JointTarget(JointTarget { joint, target })) => Some((joint.index(), target)),
             _ => None,
         };
         stems = plots::run_figures(out, &scenario.name, &result.samples, &true_phi, target)?;

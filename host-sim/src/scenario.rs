@@ -1,18 +1,24 @@
 //! Scenarios: everything one run needs, as a TOML file a user can copy and edit.
 //!
+//! The controller (`[controller]`), the trajectory and a monitored sub-task are
+//! controller-core's own configuration types ([`ControllerSpec`], [`AnyTrajectory`],
+//! [`AnySubTask`]), deserialised straight from the file: every setting of the controller is
+//! a key, spelt as in the core, and a value the core refuses is reported under the key's path
+//! with the core's words. The simulation mode, the true arm, the initial state, noise and
+//! faults are host-sim's own tables.
+//!
 //! The built-in scenarios are TOML files in `host-sim/scenarios/`, compiled into the binary.
-//! A user file may start with `base = "<built-in name>"` and then override only what it
-//! changes; tables are merged key by key, except that a table whose `kind` (or `mode`)
-//! changes replaces the base table whole.
+//! A file may start with `base = "<built-in name>"` and then override only what it changes
+//! (built-ins do so too): tables are merged key by key, except that a table choosing another
+//! variant of a choice (another `model`, `null_space`, `subtask` or `trajectory`, or another
+//! simulation `mode`) replaces the base's table whole.
 
 use crate::faults::FaultSpec;
 use crate::plant::ArmParams;
-use controller_core::model::dynamics::CoriolisForm;
 use controller_core::plant::Plant;
 use controller_core::{
-    AdaptationConfig, AnyController, AnySubTask, AnyTrajectory, ArmGeometry, Circle, DynamicParameters,
-    Gains, Joint, JointLimitBand, JointTarget, ModelKnowledge, NullSpaceChoice, ParameterBounds,
-    ParameterVector, QuinticMove, ToolOrientation,
+    AnyController, AnySubTask, AnyTrajectory, ConfigError, ControllerSpec, ExactModel, ModelKnowledge,
+    ParameterLaw, SubTask,
 };
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -25,12 +31,9 @@ pub struct Scenario {
     /// Run name; also the stem of the output files. A file without one is named after the
     /// file (`my-run.toml` runs as `my-run`).
     pub name: String,
-    /// One line saying what the run shows.
+    /// One line saying what the run shows (default empty).
     #[serde(default)]
     pub description: String,
-    /// Built-in scenario this one starts from (only meaningful in files).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub base: Option<String>,
     /// Simulated time, s.
     pub duration: f64,
     /// CSV/figure sampling period, s (default 1 ms).
@@ -42,16 +45,20 @@ pub struct Scenario {
     pub plant: ArmParams,
     /// θ(0), θ̇(0).
     pub initial: InitialState,
-    /// The controller and its gains.
-    pub controller: ControllerSpec,
     /// x_d(t).
-    pub trajectory: TrajectorySpec,
-    /// y_s(θ); monitored (CSV column `y_s`) even when the null-space law is `none`.
-    pub subtask: SubTaskSpec,
-    /// Sensor noise and quantisation (sampled-data mode only).
+    pub trajectory: AnyTrajectory<f64>,
+    /// The controller as controller-core builds it (`AnyController::new`): its numbers
+    /// (`config`), where φ comes from (`model`) and the null-space law with its sub-task
+    /// (`null_space`). In sampled data the servo period is `config.sample_period`.
+    pub controller: ControllerSpec<f64>,
+    /// A sub-task logged (CSV column `y_s`) although the null-space law is `none` (default:
+    /// none; with a law, y_s is the law's own sub-task).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub monitor: Option<Monitor>,
+    /// Sensor noise and quantisation (sampled-data mode only; default: exact measurements).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub noise: Option<NoiseSpec>,
-    /// Injected faults (sampled-data mode only); see [`crate::faults`].
+    /// Injected faults (sampled-data mode only; default: none); see [`crate::faults`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub faults: Option<FaultSpec>,
 }
@@ -64,19 +71,19 @@ fn default_output_period() -> f64 {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "mode", rename_all = "snake_case", deny_unknown_fields)]
 pub enum SimulationSpec {
-    /// The paper's setting: the law inside the ODE, φ̂ part of the state, Dormand–Prince 5(4).
+    /// The paper's setting: the law inside the ODE, φ̂ part of the state, Dormand–Prince 5(4)
+    /// (the controller's `sample_period` is not used).
     Continuous {
-        /// Relative tolerance of the error control.
+        /// Relative tolerance of the error control (default 1e-9).
         #[serde(default = "default_rtol")]
         rtol: f64,
-        /// Absolute tolerance of the error control.
+        /// Absolute tolerance of the error control (default 1e-10).
         #[serde(default = "default_atol")]
         atol: f64,
     },
-    /// The firmware's setting: τ held over each servo period, φ̂ updated by `Controller::step`.
+    /// The firmware's setting: τ held over each servo period `controller.config.sample_period`,
+    /// φ̂ updated by `Controller::step`.
     Sampled {
-        /// Servo rate, Hz.
-        rate_hz: f64,
         /// Largest RK4 sub-step of the plant inside one servo period, s (default 0.1 ms).
         #[serde(default = "default_substep")]
         max_substep: f64,
@@ -108,166 +115,29 @@ pub struct InitialState {
     pub dtheta: [f64; 3],
 }
 
-/// Exact-model (17) or adaptive (34)–(35).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ControllerKind {
-    /// φ known.
-    Exact,
-    /// φ̂ adapted.
-    Adaptive,
-}
-
-/// Which null-space input.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum NullSpaceSpec {
-    /// h = 0 (set 1).
-    None,
-    /// The paper's law (23).
-    Asymptotic,
-    /// Remark 4's earlier law.
-    Remark4,
-}
-
-/// Which Coriolis factorisation the regressor uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum CoriolisSpec {
-    /// Christoffel symbols (default).
-    Christoffel,
-    /// The matrix printed in the paper.
-    Paper,
-}
-
-/// Controller settings.
+/// What is logged besides the law's own quantities.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct ControllerSpec {
-    /// `exact` or `adaptive`.
-    pub kind: ControllerKind,
-    /// `none`, `asymptotic` or `remark4`.
-    pub null_space: NullSpaceSpec,
-    /// `christoffel` (default) or `paper`.
-    #[serde(default = "default_coriolis")]
-    pub coriolis: CoriolisSpec,
-    /// α, 1/s.
-    pub alpha: [f64; 2],
-    /// K_r, N·m·s/rad.
-    pub k_r: [f64; 3],
-    /// k_s, 1/s.
-    pub k_s: f64,
-    /// |τᵢ| limits, N·m.
-    pub torque_limit: [f64; 3],
-    /// Γ (adaptive only), order [β₁ β₂ β₃ p₁ p₂ p₃ f_d1 f_d2 f_d3 a₁ a₂ a₃].
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub gamma: Option<[f64; 12]>,
-    /// φ̂(0) (adaptive only; default 0).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub initial_estimate: Option<[f64; 12]>,
-    /// Anti-windup: hold φ̂ while τ is clipped (adaptive only; default false).
-    #[serde(default)]
-    pub freeze_when_saturated: bool,
-    /// Parameter projection: keep φ̂ inside this box (adaptive only; default none).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub parameter_bounds: Option<BoundsSpec>,
-    /// φ the exact-model controller uses (default: the plant's true φ).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub known_parameters: Option<[f64; 12]>,
-    /// g the controller assumes (default: the plant's).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub gravity: Option<f64>,
-}
-
-/// Box bounds for φ̂, order as `gamma`. φ(0) and (for the stability argument) the true φ
-/// must lie inside.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct BoundsSpec {
-    /// Lower bounds.
-    pub lower: [f64; 12],
-    /// Upper bounds.
-    pub upper: [f64; 12],
-}
-
-fn default_coriolis() -> CoriolisSpec {
-    CoriolisSpec::Christoffel
-}
-
-/// Desired trajectory.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum TrajectorySpec {
-    /// x_d = c + R(cos ωt, sin ωt)(1 − e^(−k t³)).
-    Circle {
-        /// c, m.
-        center: [f64; 2],
-        /// R, m.
-        radius: f64,
-        /// ω, rad/s.
-        angular_rate: f64,
-        /// k, s⁻³.
-        ramp_rate: f64,
-    },
-    /// Quintic point-to-point move.
-    Quintic {
-        /// m.
-        start: [f64; 2],
-        /// m.
-        end: [f64; 2],
-        /// s.
-        start_time: f64,
-        /// s.
-        duration: f64,
-    },
-    /// Hold one point, m.
-    Hold {
-        /// m.
-        point: [f64; 2],
-    },
-}
-
-/// Sub-task function.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
-pub enum SubTaskSpec {
-    /// No sub-task (only valid with `null_space = "none"`).
-    None,
-    /// y_s = θ_joint − target.
-    JointTarget {
-        /// 1, 2 or 3.
-        joint: u8,
-        /// rad.
-        target: f64,
-    },
-    /// y_s = θ₁+θ₂+θ₃ − target.
-    ToolOrientation {
-        /// rad.
-        target: f64,
-    },
-    /// Stay inside [lower, upper] per joint.
-    JointLimitBand {
-        /// rad.
-        lower: [f64; 3],
-        /// rad.
-        upper: [f64; 3],
-    },
+pub struct Monitor {
+    /// y_s(θ) for the CSV column `y_s` and the y_s metrics.
+    pub subtask: AnySubTask<f64>,
 }
 
 /// Measurement imperfections (sampled-data mode).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct NoiseSpec {
-    /// Standard deviation of white Gaussian noise on θ, rad.
+    /// Standard deviation of white Gaussian noise on θ, rad (default 0).
     #[serde(default)]
     pub theta_std: f64,
-    /// Standard deviation of white Gaussian noise on θ̇, rad/s.
+    /// Standard deviation of white Gaussian noise on θ̇, rad/s (default 0).
     #[serde(default)]
     pub dtheta_std: f64,
-    /// Encoder resolution in bits per turn: θ is rounded to multiples of 2π/2^bits.
+    /// Encoder resolution in bits per turn: θ is rounded to multiples of 2π/2^bits
+    /// (default: not rounded).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub encoder_bits: Option<u32>,
-    /// Seed of the noise generator.
+    /// Seed of the noise generator (default 0).
     #[serde(default)]
     pub seed: u64,
 }
@@ -277,7 +147,8 @@ pub struct NoiseSpec {
 pub struct ScenarioError {
     /// File name or `built-in <name>`.
     pub source: String,
-    /// Dotted path of the field (`controller.k_r[1]`), or empty for the whole file.
+    /// Dotted path of the field (`controller.config.gains.k_r[1]`), or empty for the whole
+    /// file.
     pub field: String,
     /// What was wrong and what was expected.
     pub message: String,
@@ -364,6 +235,13 @@ pub const PAPER_SET: &[&str] = &[
     "paper-set2-remark4",
 ];
 
+/// Keys whose table holds one variant of a choice (an externally tagged enum: a single key
+/// naming the variant). An override naming another variant replaces the base's table.
+const CHOICES: &[&str] = &["model", "null_space", "subtask", "trajectory"];
+
+/// How deep `base` may chain (a built-in based on a built-in based on …).
+const MAX_BASE_DEPTH: usize = 8;
+
 /// Loads a built-in scenario by name or a TOML file by path.
 pub fn load(name_or_path: &str) -> Result<Scenario, ScenarioError> {
     if let Some((_, text)) = BUILTIN.iter().find(|(n, _)| *n == name_or_path) {
@@ -371,13 +249,12 @@ pub fn load(name_or_path: &str) -> Result<Scenario, ScenarioError> {
     }
     let path = Path::new(name_or_path);
     if !path.exists() {
-        let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
         return Err(ScenarioError {
             source: name_or_path.to_string(),
             field: String::new(),
             message: format!(
                 "no such file, and not a built-in scenario (built-ins: {})",
-                names.join(", ")
+                builtin_names()
             ),
         });
     }
@@ -389,47 +266,26 @@ pub fn load(name_or_path: &str) -> Result<Scenario, ScenarioError> {
     parse(&text, &path.display().to_string())
 }
 
-/// Parses scenario TOML, checks it and builds it once (so that the controller configuration
-/// is checked too); `source` names the file in error messages, and a `*.toml` source without
-/// a `name` key gives the run its file's stem as name.
+fn builtin_names() -> String {
+    BUILTIN.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
+}
+
+/// Parses scenario TOML, resolves its `base` and checks it, the controller by
+/// controller-core's own validation; `source` names the file in error messages, and a
+/// `*.toml` source without a `name` key gives the run its file's stem as name.
 pub fn parse(text: &str, source: &str) -> Result<Scenario, ScenarioError> {
     let err = |field: &str, message: String| ScenarioError {
         source: source.to_string(),
         field: field.to_string(),
         message,
     };
-    let mut table: toml::Table = text
+    let table: toml::Table = text
         .parse()
         .map_err(|e: toml::de::Error| err("", format!("not valid TOML: {e}")))?;
     // A file without a `name` is named after the file, not after its base (whose output
     // files it would overwrite).
     let unnamed = !table.contains_key("name");
-    if let Some(base) = table.get("base") {
-        let base_name = base
-            .as_str()
-            .ok_or_else(|| {
-                err(
-                    "base",
-                    "expected the name of a built-in scenario (a string)".into(),
-                )
-            })?
-            .to_string();
-        let (_, base_text) = BUILTIN.iter().find(|(n, _)| *n == base_name).ok_or_else(|| {
-            let names: Vec<&str> = BUILTIN.iter().map(|(n, _)| *n).collect();
-            err(
-                "base",
-                format!(
-                    "`{base_name}` is not a built-in scenario (expected one of: {})",
-                    names.join(", ")
-                ),
-            )
-        })?;
-        let mut merged: toml::Table = base_text
-            .parse()
-            .map_err(|e: toml::de::Error| err("base", format!("built-in is not valid TOML: {e}")))?;
-        merge(&mut merged, table);
-        table = merged;
-    }
+    let mut table = resolve_base(table, 0).map_err(|message| err("base", message))?;
     let path = Path::new(source);
     if let (true, Some(stem)) = (
         unnamed && path.extension().is_some_and(|e| e == "toml"),
@@ -437,30 +293,52 @@ pub fn parse(text: &str, source: &str) -> Result<Scenario, ScenarioError> {
     ) {
         table.insert("name".into(), toml::Value::String(stem.to_string()));
     }
-    let value = toml::Value::Table(table);
-    let scenario: Scenario = serde_path_to_error::deserialize(value).map_err(|e| {
+    let scenario: Scenario = serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
         let path = e.path().to_string();
         let field = if path == "." { String::new() } else { path };
-        err(&field, e.into_inner().to_string())
+        err(&field, e.into_inner().message().to_string())
     })?;
     scenario
         .validate()
         .map_err(|(field, message)| err(&field, message))?;
-    scenario
-        .build()
-        .map_err(|(field, message)| err(&field, message))?;
     Ok(scenario)
 }
 
-/// Deep merge of `over` into `base`; a table whose discriminating key changes is replaced.
+/// `table` with its `base` (recursively) merged under it, and the `base` key removed.
+fn resolve_base(mut table: toml::Table, depth: usize) -> Result<toml::Table, String> {
+    let Some(base) = table.remove("base") else {
+        return Ok(table);
+    };
+    let name = base
+        .as_str()
+        .ok_or("expected the name of a built-in scenario (a string)")?;
+    let (_, text) = BUILTIN.iter().find(|(n, _)| *n == name).ok_or_else(|| {
+        format!(
+            "`{name}` is not a built-in scenario (expected one of: {})",
+            builtin_names()
+        )
+    })?;
+    if depth >= MAX_BASE_DEPTH {
+        return Err(format!("`{name}`: more than {MAX_BASE_DEPTH} bases in a chain"));
+    }
+    let base_table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| format!("built-in `{name}` is not valid TOML: {e}"))?;
+    let mut merged = resolve_base(base_table, depth + 1)?;
+    merge(&mut merged, table);
+    Ok(merged)
+}
+
+/// Deep merge of `over` into `base`. A table that picks another variant of a choice
+/// ([`CHOICES`], or another `mode`) replaces the base's table instead of merging into it.
 fn merge(base: &mut toml::Table, over: toml::Table) {
     for (key, value) in over {
         match (base.get_mut(&key), value) {
             (Some(toml::Value::Table(b)), toml::Value::Table(o)) => {
-                let discriminant_changes = ["kind", "mode"]
-                    .iter()
-                    .any(|d| o.get(*d).is_some_and(|v| b.get(*d) != Some(v)));
-                if discriminant_changes {
+                let single_key = |t: &toml::Table| (t.len() == 1).then(|| t.keys().next().cloned()).flatten();
+                let other_variant = CHOICES.contains(&key.as_str()) && single_key(b) != single_key(&o);
+                let other_mode = o.get("mode").is_some_and(|m| b.get("mode") != Some(m));
+                if other_variant || other_mode {
                     *b = o;
                 } else {
                     merge(b, o);
@@ -476,11 +354,11 @@ fn merge(base: &mut toml::Table, over: toml::Table) {
 /// Everything a run needs, built from a scenario.
 #[derive(Debug, Clone)]
 pub struct Built {
-    /// The true arm.
+    /// The true arm, with the faults of the world.
     pub plant: Plant<f64>,
-    /// The controller (sample period = servo period in sampled mode).
-    pub spec: controller_core::ControllerSpec<f64>,
-    /// The monitored sub-task (None if the scenario has none).
+    /// The controller (its `config.sample_period` is the servo period in sampled mode).
+    pub spec: ControllerSpec<f64>,
+    /// The sub-task logged as y_s: the null-space law's, else the scenario's `monitor`.
     pub monitored_subtask: Option<AnySubTask<f64>>,
     /// x_d(t).
     pub trajectory: AnyTrajectory<f64>,
@@ -507,10 +385,30 @@ fn finite_all(v: &[f64], field: &str) -> Result<(), FieldError> {
     }
 }
 
+/// A value controller-core refused, under the scenario path `under` of the part that
+/// checked it (the core names a field from that part down: `gains.k_r` in a
+/// `ControllerConfig`, `model.gamma` in a `ControllerSpec`, `subtask.target` in a
+/// null-space law or a `monitor`).
+fn refused(under: &str, e: ConfigError) -> FieldError {
+    let field = e.field();
+    let text = e.to_string();
+    let message = text.strip_prefix(&format!("{field}: ")).unwrap_or(&text);
+    (format!("{under}.{field}"), message.to_string())
+}
+
+/// The name serde gives an externally tagged enum's variant (`asymptotic`), for field paths.
+fn variant_name<V: Serialize>(value: &V) -> String {
+    match toml::Value::try_from(value) {
+        Ok(toml::Value::String(s)) => s,
+        Ok(toml::Value::Table(t)) => t.keys().next().cloned().unwrap_or_default(),
+        _ => String::new(),
+    }
+}
+
 impl Scenario {
-    /// Checks the values serde cannot (signs, consistency) of the scenario's own fields;
-    /// returns (field, message). The controller's configuration is checked by
-    /// `ControllerConfig::validate` when [`Scenario::build`] makes it ([`parse`] does both).
+    /// Checks every value: the scenario's own ones here, the controller's by controller-core
+    /// (`ControllerConfig::validate`, the parameter law's and the sub-task's `validate`, then
+    /// `AnyController::new` as the simulation builds it); returns (field, message).
     pub fn validate(&self) -> Result<(), FieldError> {
         positive(self.duration, "duration")?;
         positive(self.output_period, "output_period")?;
@@ -536,11 +434,9 @@ impl Scenario {
                 }
             }
             SimulationSpec::Sampled {
-                rate_hz,
                 max_substep,
                 delay_samples,
             } => {
-                positive(*rate_hz, "simulation.rate_hz")?;
                 positive(*max_substep, "simulation.max_substep")?;
                 if *delay_samples > 1 {
                     return Err((
@@ -553,72 +449,28 @@ impl Scenario {
         self.plant.resolve().map_err(|m| ("plant".to_string(), m))?;
         finite_all(&self.initial.theta, "initial.theta")?;
         finite_all(&self.initial.dtheta, "initial.dtheta")?;
-        let c = &self.controller;
-        match c.kind {
-            ControllerKind::Adaptive => {
-                if c.gamma.is_none() {
-                    return Err((
-                        "controller.gamma".into(),
-                        "required when `kind = \"adaptive\"`: 12 positive adaptation gains".into(),
-                    ));
-                }
-                if let Some(b) = &c.parameter_bounds {
-                    finite_all(&b.lower, "controller.parameter_bounds.lower")?;
-                    finite_all(&b.upper, "controller.parameter_bounds.upper")?;
-                    if let Some(i) = (0..12).find(|&i| b.lower[i] > b.upper[i]) {
-                        return Err((
-                            format!("controller.parameter_bounds.lower[{i}]"),
-                            format!("expected lower ≤ upper, got {} > {}", b.lower[i], b.upper[i]),
-                        ));
-                    }
-                    let phi0 = c.initial_estimate.unwrap_or([0.0; 12]);
-                    if let Some(i) = (0..12).find(|&i| !(b.lower[i]..=b.upper[i]).contains(&phi0[i])) {
-                        return Err((
-                            format!("controller.initial_estimate[{i}]"),
-                            format!(
-                                "{} is outside controller.parameter_bounds [{}, {}]",
-                                phi0[i], b.lower[i], b.upper[i]
-                            ),
-                        ));
-                    }
-                }
-                if c.known_parameters.is_some() {
-                    return Err((
-                        "controller.known_parameters".into(),
-                        "only for `kind = \"exact\"` (the adaptive controller starts from \
-                         `initial_estimate`)"
-                            .into(),
-                    ));
-                }
-            }
-            ControllerKind::Exact => {
-                for (set, name) in [
-                    (c.gamma.is_some(), "controller.gamma"),
-                    (c.initial_estimate.is_some(), "controller.initial_estimate"),
-                    (c.parameter_bounds.is_some(), "controller.parameter_bounds"),
-                    (c.freeze_when_saturated, "controller.freeze_when_saturated"),
-                ] {
-                    if set {
-                        return Err((name.into(), "only for `kind = \"adaptive\"`".into()));
-                    }
-                }
-            }
+        if let AnyTrajectory::Quintic(q) = &self.trajectory {
+            positive(
+                q.duration,
+                &format!("trajectory.{}.duration", variant_name(&self.trajectory)),
+            )?;
         }
-        if c.null_space != NullSpaceSpec::None && self.subtask == SubTaskSpec::None {
-            return Err((
-                "subtask".into(),
-                "a null-space law other than \"none\" needs a sub-task (`kind` = \"joint_target\", \
-                 \"tool_orientation\" or \"joint_limit_band\")"
-                    .into(),
-            ));
-        }
-        if let SubTaskSpec::JointTarget { joint, .. } = self.subtask {
-            if !(1..=3).contains(&joint) {
-                return Err(("subtask.joint".into(), format!("expected 1, 2 or 3, got {joint}")));
+        self.validate_controller()?;
+        if let Some(m) = &self.monitor {
+            m.subtask.validate().map_err(|e| refused("monitor", e))?;
+            if self
+                .controller
+                .null_space
+                .subtask()
+                .is_some_and(|s| *s != m.subtask)
+            {
+                return Err((
+                    "monitor.subtask".into(),
+                    "the null-space law's own sub-task is the one logged; `monitor` is for \
+                     `null_space = \"none\"` (or must name the law's sub-task)"
+                        .into(),
+                ));
             }
-        }
-        if let TrajectorySpec::Quintic { duration, .. } = self.trajectory {
-            positive(duration, "trajectory.duration")?;
         }
         if let Some(n) = &self.noise {
             for (v, name) in [
@@ -644,159 +496,68 @@ impl Scenario {
         Ok(())
     }
 
-    /// Servo period in sampled mode, or the nominal 0.1 ms otherwise (the controller's
-    /// `sample_period` is unused in continuous time).
-    pub fn sample_period(&self) -> f64 {
+    /// The controller, checked part by part so that each error is placed under its part's
+    /// path, in the order `Controller::new` checks them.
+    fn validate_controller(&self) -> Result<(), FieldError> {
+        let spec = &self.controller;
+        spec.config
+            .validate()
+            .map_err(|e| refused("controller.config", e))?;
+        match &spec.model {
+            ModelKnowledge::Adaptive(a) => a.validate(),
+            ModelKnowledge::Exact(p) => ExactModel::new(p).validate(),
+        }
+        .map_err(|e| refused("controller", e))?;
+        if let Some(s) = spec.null_space.subtask() {
+            let law = format!("controller.null_space.{}", variant_name(&spec.null_space));
+            s.validate().map_err(|e| refused(&law, e))?;
+        }
+        AnyController::new(*spec).map_err(|e| refused("controller", e))?;
+        Ok(())
+    }
+
+    /// The servo rate 1 / `controller.config.sample_period` in sampled-data mode, Hz.
+    pub fn rate_hz(&self) -> Option<f64> {
         match self.simulation {
-            SimulationSpec::Sampled { rate_hz, .. } => 1.0 / rate_hz,
-            SimulationSpec::Continuous { .. } => 1e-4,
+            SimulationSpec::Sampled { .. } => Some(1.0 / self.controller.config.sample_period),
+            SimulationSpec::Continuous { .. } => None,
         }
     }
 
-    /// The plant, controller configuration, sub-task and trajectory of this scenario.
+    /// The plant, controller, logged sub-task and trajectory of this scenario.
     pub fn build(&self) -> Result<Built, FieldError> {
         let (geometry, params) = self.plant.resolve().map_err(|m| ("plant".to_string(), m))?;
         let mut plant = Plant::new(geometry, params);
         if let Some(f) = &self.faults {
             plant.faults = f.plant_faults();
         }
-        let c = &self.controller;
-        let mut spec = controller_core::ControllerSpec::<f64>::paper_adaptive(self.sample_period());
-        let config = &mut spec.config;
-        config.geometry = ArmGeometry {
-            link_lengths: geometry.link_lengths,
-            gravity: c.gravity.unwrap_or(geometry.gravity),
-        };
-        config.gains = Gains {
-            alpha: c.alpha,
-            k_r: c.k_r,
-            k_s: c.k_s,
-        };
-        config.torque_limit = c.torque_limit;
-        config.coriolis = match c.coriolis {
-            CoriolisSpec::Christoffel => CoriolisForm::Christoffel,
-            CoriolisSpec::Paper => CoriolisForm::Paper,
-        };
-        spec.model = match c.kind {
-            ControllerKind::Exact => ModelKnowledge::Exact(
-                c.known_parameters
-                    .map(|v| DynamicParameters::from_vector(&ParameterVector::from(v)))
-                    .unwrap_or(params),
-            ),
-            ControllerKind::Adaptive => {
-                let mut a = AdaptationConfig::<f64>::paper();
-                a.gamma = ParameterVector::from(c.gamma.unwrap_or([1.0; 12]));
-                a.initial_estimate = ParameterVector::from(c.initial_estimate.unwrap_or([0.0; 12]));
-                a.freeze_when_saturated = c.freeze_when_saturated;
-                a.bounds = c.parameter_bounds.as_ref().map(|b| ParameterBounds {
-                    lower: ParameterVector::from(b.lower),
-                    upper: ParameterVector::from(b.upper),
-                });
-                ModelKnowledge::Adaptive(a)
-            }
-        };
-        let monitored_subtask = self.monitored_subtask()?;
-        if let Some(subtask) = monitored_subtask {
-            spec.null_space = match c.null_space {
-                NullSpaceSpec::None => NullSpaceChoice::None,
-                NullSpaceSpec::Asymptotic => NullSpaceChoice::Asymptotic { subtask },
-                NullSpaceSpec::Remark4 => NullSpaceChoice::Remark4 { subtask },
-            };
-        } else {
-            spec.null_space = NullSpaceChoice::None;
-        }
-        AnyController::new(spec).map_err(|e| {
-            let field = e.field();
-            let field = match field {
-                "gains.alpha" => "controller.alpha".to_string(),
-                "gains.k_r" => "controller.k_r".to_string(),
-                "gains.k_s" => "controller.k_s".to_string(),
-                "model.gamma" => "controller.gamma".to_string(),
-                "model.initial_estimate" => "controller.initial_estimate".to_string(),
-                "model.parameters" => "controller.known_parameters".to_string(),
-                "model.bounds" => "controller.parameter_bounds".to_string(),
-                "torque_limit" => "controller.torque_limit".to_string(),
-                other => other.to_string(),
-            };
-            (field, e.to_string())
-        })?;
-        let trajectory = match &self.trajectory {
-            TrajectorySpec::Circle {
-                center,
-                radius,
-                angular_rate,
-                ramp_rate,
-            } => AnyTrajectory::Circle(Circle {
-                center: *center,
-                radius: *radius,
-                angular_rate: *angular_rate,
-                ramp_rate: *ramp_rate,
-            }),
-            TrajectorySpec::Quintic {
-                start,
-                end,
-                start_time,
-                duration,
-            } => AnyTrajectory::Quintic(QuinticMove {
-                start: *start,
-                end: *end,
-                start_time: *start_time,
-                duration: *duration,
-            }),
-            TrajectorySpec::Hold { point } => AnyTrajectory::Hold(*point),
-        };
+        let monitored_subtask = self
+            .controller
+            .null_space
+            .subtask()
+            .copied()
+            .or(self.monitor.as_ref().map(|m| m.subtask));
         Ok(Built {
             plant,
-            spec,
+            spec: self.controller,
             monitored_subtask,
-            trajectory,
+            trajectory: self.trajectory,
         })
     }
 
-    /// The scenario's sub-task (also logged when the null-space law ignores it).
-    fn monitored_subtask(&self) -> Result<Option<AnySubTask<f64>>, FieldError> {
-        Ok(match &self.subtask {
-            SubTaskSpec::None => None,
-            SubTaskSpec::JointTarget { joint, target } => {
-                let joint = match joint {
-                    1 => Joint::First,
-                    2 => Joint::Second,
-                    _ => Joint::Third,
-                };
-                Some(AnySubTask::JointTarget(JointTarget {
-                    joint,
-                    target: *target,
-                }))
-            }
-            SubTaskSpec::ToolOrientation { target } => {
-                Some(AnySubTask::ToolOrientation(ToolOrientation { target: *target }))
-            }
-            SubTaskSpec::JointLimitBand { lower, upper } => {
-                if lower.iter().zip(upper).any(|(l, u)| l > u) {
-                    return Err((
-                        "subtask.lower".into(),
-                        "expected lower ≤ upper for every joint".into(),
-                    ));
-                }
-                Some(AnySubTask::JointLimitBand(JointLimitBand {
-                    lower: *lower,
-                    upper: *upper,
-                }))
-            }
-        })
-    }
-
-    /// The scenario as TOML (complete, with `base` resolved).
+    /// The scenario as TOML: complete, every setting written out, `base` resolved.
     pub fn to_toml(&self) -> String {
-        let mut s = self.clone();
-        s.base = None;
-        toml::to_string(&s).unwrap_or_else(|e| format!("# cannot serialise: {e}\n"))
+        toml::to_string(self).unwrap_or_else(|e| format!("# cannot serialise: {e}\n"))
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use controller_core::{
+        DynamicParameters, Joint, JointLimitBand, JointTarget, NullSpaceChoice, ParameterBounds,
+        ParameterVector, QuinticMove, ToolOrientation,
+    };
 
     fn expect_err(text: &str) -> ScenarioError {
         match parse(text, "bad.toml") {
@@ -805,15 +566,28 @@ mod tests {
         }
     }
 
+    fn ok(text: &str) -> Scenario {
+        parse(text, "ok.toml").unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    fn get(name: &str) -> Scenario {
+        load(name).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    fn joint_target(joint: Joint, target: f64) -> AnySubTask<f64> {
+        AnySubTask::JointTarget(JointTarget { joint, target })
+    }
+
     #[test]
-    fn every_builtin_parses_and_builds() {
+    fn every_builtin_parses_builds_and_shows_as_toml_that_parses_back_to_it() {
         for (name, text) in BUILTIN {
             let s = parse(text, name).unwrap_or_else(|e| panic!("{e}"));
             assert_eq!(&s.name, name, "file name and `name` must agree");
             assert!(s.build().is_ok());
-            // Round trip through the serialiser gives the same scenario.
-            let again = parse(&s.to_toml(), name).unwrap_or_else(|e| panic!("{e}"));
-            assert_eq!(again, Scenario { base: None, ..s });
+            let shown = s.to_toml();
+            assert!(!shown.contains("base"), "{shown}");
+            let again = parse(&shown, name).unwrap_or_else(|e| panic!("{name}: {e}\n{shown}"));
+            assert_eq!(again, s, "{name}");
         }
         for name in PAPER_SET {
             assert!(BUILTIN.iter().any(|(n, _)| n == name));
@@ -821,99 +595,215 @@ mod tests {
     }
 
     #[test]
-    fn builtins_say_what_the_issue_asks() {
-        let get = |n: &str| load(n).unwrap_or_else(|e| panic!("{e}"));
+    fn shown_toml_writes_out_every_setting_of_the_controller() {
+        let shown = get("paper-set2").to_toml();
+        for key in [
+            "[controller.config]",
+            "coriolis = \"christoffel\"",
+            "subtask_threshold = ",
+            "sample_period = ",
+            "[controller.config.geometry]",
+            "[controller.config.gains]",
+            "[controller.config.singularity]",
+            "det_threshold = ",
+            "max_damping = ",
+            "[controller.config.limits]",
+            "joint_velocity = ",
+            "desired_acceleration = ",
+            "[controller.model.adaptive]",
+            "freeze_when_saturated = false",
+            "[controller.null_space.asymptotic.subtask.joint_target]",
+            "[trajectory.circle]",
+        ] {
+            assert!(shown.contains(key), "`{key}` missing from\n{shown}");
+        }
+    }
+
+    #[test]
+    fn builtins_are_what_their_names_say() {
         let paper_gamma = [0.1, 0.75, 1.5, 0.035, 1.1, 0.05, 40.0, 30.0, 30.0];
         for n in ["paper-set1-horizontal", "paper-set2-horizontal"] {
             let s = get(n);
             assert_eq!(s.plant.g, 0.0);
-            let g = s.controller.gamma.unwrap_or_default();
-            assert_eq!(&g[..9], &paper_gamma);
+            assert_eq!(s.controller.config.geometry.gravity, 0.0, "{n}");
+            let ModelKnowledge::Adaptive(a) = s.controller.model else {
+                panic!("{n} is adaptive")
+            };
+            assert_eq!(&a.gamma.as_slice()[..9], &paper_gamma);
         }
         let s1 = get("paper-set1");
-        assert_eq!(s1.controller.null_space, NullSpaceSpec::None);
+        assert_eq!(s1.controller.null_space, NullSpaceChoice::None);
         assert_eq!(s1.plant.g, 9.81);
-        let s2 = get("paper-set2");
-        assert_eq!(s2.controller.null_space, NullSpaceSpec::Asymptotic);
         assert_eq!(
-            s2.subtask,
-            SubTaskSpec::JointTarget {
-                joint: 2,
-                target: 1.0
+            s1.build().ok().and_then(|b| b.monitored_subtask),
+            Some(joint_target(Joint::Second, 1.0))
+        );
+        let s2 = get("paper-set2");
+        assert_eq!(
+            s2.controller.null_space,
+            NullSpaceChoice::Asymptotic {
+                subtask: joint_target(Joint::Second, 1.0)
             }
         );
         assert_eq!(s2.duration, 50.0);
+        assert_eq!(s2.monitor, None);
         assert!(matches!(s2.simulation, SimulationSpec::Continuous { .. }));
-        assert_eq!(get("paper-set2-emk").controller.kind, ControllerKind::Exact);
-        assert_eq!(
+        // The exact-model controller knows the true φ.
+        let emk = get("paper-set2-emk");
+        let (_, true_phi) = emk.plant.resolve().unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(emk.controller.model, ModelKnowledge::Exact(true_phi));
+        assert!(matches!(
             get("paper-set2-remark4").controller.null_space,
-            NullSpaceSpec::Remark4
-        );
+            NullSpaceChoice::Remark4 { .. }
+        ));
+        assert_eq!(get("paper-set2-sampled-10k").rate_hz(), Some(10_000.0));
+        assert_eq!(get("paper-set2-sampled-1k").rate_hz(), Some(1_000.0));
+        assert_eq!(s2.rate_hz(), None);
     }
 
     #[test]
     fn base_overrides_only_what_it_names() {
-        let s = parse(
-            "base = \"paper-set2\"\nname = \"mine\"\n[controller]\nk_s = 2.0\n[simulation]\nmode = \
-             \"sampled\"\nrate_hz = 5000.0\n",
-            "mine.toml",
-        )
-        .unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(s.controller.k_s, 2.0);
-        assert_eq!(s.controller.k_r, [20.0; 3]);
+        let s = ok(
+            "base = \"paper-set2\"\nname = \"mine\"\n[controller.config.gains]\nk_s = 2.0\n\
+                    [simulation]\nmode = \"sampled\"\n",
+        );
+        assert_eq!(s.controller.config.gains.k_s, 2.0);
+        assert_eq!(s.controller.config.gains.k_r, [20.0; 3]);
         assert_eq!(
             s.simulation,
             SimulationSpec::Sampled {
-                rate_hz: 5000.0,
                 max_substep: 1e-4,
                 delay_samples: 0
+            }
+        );
+        // One key of a variant's table merges into the base's variant.
+        let s = ok("base = \"paper-set2\"\n[controller.model.adaptive]\nfreeze_when_saturated = true\n");
+        let ModelKnowledge::Adaptive(a) = s.controller.model else {
+            panic!("still adaptive")
+        };
+        assert!(a.freeze_when_saturated);
+        assert_eq!(a.gamma[6], 40.0);
+        // Bases chain: saturation-windup → paper-set2-sampled-10k → paper-set2.
+        let s = get("saturation-windup");
+        assert_eq!(s.controller.config.torque_limit, [33.0, 20.0, 10.0]);
+        assert_eq!(s.rate_hz(), Some(10_000.0));
+        assert_eq!(s.trajectory, get("paper-set2").trajectory);
+    }
+
+    #[test]
+    fn an_override_naming_another_variant_replaces_the_base_table() {
+        let base = "base = \"paper-set2\"\n";
+        let p = DynamicParameters::<f64>::paper();
+        let exact = ok(&format!(
+            "{base}[controller.model.exact]\nbeta = {:?}\np = {:?}\nfriction = {:?}\ngravity_moment = {:?}\n",
+            p.beta, p.p, p.friction, p.gravity_moment
+        ));
+        assert_eq!(exact.controller.model, ModelKnowledge::Exact(p));
+        let none = ok(&format!("{base}[controller]\nnull_space = \"none\"\n"));
+        assert_eq!(none.controller.null_space, NullSpaceChoice::None);
+        let band = ok(&format!(
+            "{base}[controller.null_space.asymptotic.subtask.joint_limit_band]\nlower = [-1.0, 0.0, 0.0]\n\
+             upper = [1.0, 2.0, 2.0]\n"
+        ));
+        assert_eq!(
+            band.controller.null_space.subtask(),
+            Some(&AnySubTask::JointLimitBand(JointLimitBand {
+                lower: [-1.0, 0.0, 0.0],
+                upper: [1.0, 2.0, 2.0]
+            }))
+        );
+        let remark4 = ok(&format!(
+            "{base}[controller.null_space.remark4.subtask.tool_orientation]\ntarget = 1.5\n"
+        ));
+        assert_eq!(
+            remark4.controller.null_space,
+            NullSpaceChoice::Remark4 {
+                subtask: AnySubTask::ToolOrientation(ToolOrientation { target: 1.5 })
+            }
+        );
+        let hold = ok(&format!("{base}[trajectory]\nhold = [0.5, 0.6]\n"));
+        assert_eq!(hold.trajectory, AnyTrajectory::Hold([0.5, 0.6]));
+        let quintic = ok(&format!(
+            "{base}[trajectory.quintic]\nstart = [0.5, 0.5]\nend = [0.4, 0.6]\nstart_time = 1.0\nduration = 2.0\n"
+        ));
+        assert_eq!(
+            quintic.trajectory,
+            AnyTrajectory::Quintic(QuinticMove {
+                start: [0.5, 0.5],
+                end: [0.4, 0.6],
+                start_time: 1.0,
+                duration: 2.0
+            })
+        );
+        let continuous = ok("base = \"paper-set2-sampled-10k\"\n[simulation]\nmode = \"continuous\"\n");
+        assert_eq!(
+            continuous.simulation,
+            SimulationSpec::Continuous {
+                rtol: 1e-9,
+                atol: 1e-10
             }
         );
     }
 
     #[test]
-    fn errors_name_the_file_the_field_and_what_was_expected() {
+    fn errors_name_the_file_the_toml_field_and_what_was_expected() {
         let base = "base = \"paper-set2\"\n";
         // Wrong type.
-        let e = expect_err(&format!("{base}[controller]\nk_r = [20.0, \"x\", 20.0]\n"));
+        let e = expect_err(&format!(
+            "{base}[controller.config.gains]\nk_r = [20.0, \"x\", 20.0]\n"
+        ));
         assert_eq!(e.source, "bad.toml");
-        assert_eq!(e.field, "controller.k_r[1]");
-        assert!(e.message.contains("expected f64"), "{e}");
+        assert_eq!(e.field, "controller.config.gains.k_r[1]");
+        assert_eq!(e.message, "invalid type: string \"x\", expected f64");
         let shown = e.to_string();
         assert!(
-            shown.contains("bad.toml") && shown.contains("controller.k_r[1]"),
+            shown.contains("bad.toml") && shown.contains("controller.config.gains.k_r[1]"),
             "{shown}"
         );
         // Wrong length.
-        let e = expect_err(&format!("{base}[controller]\ngamma = [1.0, 2.0]\n"));
-        assert_eq!(e.field, "controller.gamma");
-        assert!(e.message.contains("length 12"), "{e}");
+        let e = expect_err(&format!("{base}[controller.config.gains]\nk_r = [20.0, 20.0]\n"));
+        assert_eq!(e.field, "controller.config.gains.k_r");
+        assert!(e.message.contains("expected an array of length 3"), "{e}");
+        let e = expect_err(&format!(
+            "{base}[controller.model.adaptive]\ngamma = [1.0, 2.0]\n"
+        ));
+        assert_eq!(e.field, "controller.model.adaptive.gamma");
+        assert!(e.message.contains("invalid length 2"), "{e}");
         // Unknown field.
-        let e = expect_err(&format!("{base}[controller]\nkr = [1.0, 2.0, 3.0]\n"));
-        assert_eq!(e.field, "controller.kr");
+        let e = expect_err(&format!(
+            "{base}[controller.config.gains]\nkr = [1.0, 2.0, 3.0]\n"
+        ));
+        assert_eq!(e.field, "controller.config.gains.kr");
         assert!(
             e.message.contains("unknown field `kr`") && e.message.contains("k_r"),
             "{e}"
         );
-        // Bad enum value.
-        let e = expect_err(&format!("{base}[controller]\nkind = \"magic\"\n"));
-        assert_eq!(e.field, "controller.kind");
+        // Bad variant names, at any depth.
+        let e = expect_err(&format!("{base}[controller.model.magic]\ngamma = 1.0\n"));
+        assert_eq!(e.field, "controller.model");
         assert!(
-            e.message.contains("exact") && e.message.contains("adaptive"),
+            e.message.contains("unknown variant `magic`") && e.message.contains("adaptive"),
             "{e}"
         );
-        // Semantic checks.
+        let e = expect_err(&format!(
+            "{base}[controller.null_space.asymptotic.subtask.joint_targte]\njoint = 2\ntarget = 1.0\n"
+        ));
+        assert_eq!(e.field, "controller.null_space.asymptotic.subtask");
+        assert!(e.message.contains("`joint_target`"), "{e}");
+        let e = expect_err(&format!(
+            "{base}[controller.null_space.asymptotic.subtask.joint_target]\njoint = 4\n"
+        ));
+        assert_eq!(
+            e.field,
+            "controller.null_space.asymptotic.subtask.joint_target.joint"
+        );
+        assert!(e.message.contains("1, 2 or 3"), "{e}");
+        // Host-sim's own checks.
         let e = expect_err(&format!("{base}duration = -1.0\n"));
         assert_eq!(e.field, "duration");
         assert!(e.message.contains("greater than zero"), "{e}");
-        let e = expect_err(&format!("{base}[controller]\nk_r = [20.0, 0.0, 20.0]\n"));
-        assert_eq!(e.field, "controller.k_r");
         let e = expect_err(&format!(
-            "{base}[subtask]\nkind = \"joint_target\"\njoint = 4\ntarget = 1.0\n"
-        ));
-        assert_eq!(e.field, "subtask.joint");
-        let e = expect_err(&format!(
-            "{base}[simulation]\nmode = \"sampled\"\nrate_hz = 1000.0\ndelay_samples = 2\n"
+            "{base}[simulation]\nmode = \"sampled\"\ndelay_samples = 2\n"
         ));
         assert_eq!(e.field, "simulation.delay_samples");
         let e = expect_err(&format!("{base}[noise]\ntheta_std = 0.001\n"));
@@ -921,6 +811,8 @@ mod tests {
         let e = expect_err(&format!("{base}[plant]\nbeta = [0.01, 0.01, 0.01]\n"));
         assert_eq!(e.field, "plant");
         assert!(e.message.contains("positive definite"), "{e}");
+        let e = expect_err(&format!("{base}[trajectory.quintic]\nstart = [0.5, 0.5]\nend = [0.4, 0.6]\nstart_time = 1.0\nduration = 0.0\n"));
+        assert_eq!(e.field, "trajectory.quintic.duration");
         // Missing field without a base.
         let e = expect_err("name = \"x\"\nduration = 1.0\n");
         assert!(e.message.contains("missing field"), "{e}");
@@ -936,29 +828,129 @@ mod tests {
     }
 
     #[test]
+    fn values_the_core_refuses_carry_its_field_name_under_the_scenario_path() {
+        let base = "base = \"paper-set2\"\n";
+        let zeros = ["0.0"; 12].join(", ");
+        for (text, field, words) in [
+            (
+                format!("{base}[controller.config.gains]\nk_r = [20.0, 0.0, 20.0]\n"),
+                "controller.config.gains.k_r",
+                "greater than zero",
+            ),
+            (
+                format!("{base}[controller.config.limits]\njoint_angle = 1e9\n"),
+                "controller.config.limits.joint_angle",
+                "inconsistent",
+            ),
+            (
+                format!("{base}[controller.config.singularity]\nmax_damping = -1.0\n"),
+                "controller.config.singularity.max_damping",
+                "greater than zero",
+            ),
+            (
+                format!("{base}[controller.config.geometry]\nlink_lengths = [0.4, 0.0, 0.3]\n"),
+                "controller.config.geometry.link_lengths",
+                "greater than zero",
+            ),
+            (
+                format!("{base}[controller.config]\nsample_period = 0.0\n"),
+                "controller.config.sample_period",
+                "greater than zero",
+            ),
+            (
+                format!("{base}[controller.model.adaptive]\ngamma = [-1.0, {}]\n", ["1.0"; 11].join(", ")),
+                "controller.model.gamma",
+                "not negative",
+            ),
+            (
+                format!(
+                    "{base}[controller.model.adaptive.bounds]\nlower = [{zeros}]\nupper = [-1.0, {}]\n",
+                    ["2.0"; 11].join(", ")
+                ),
+                "controller.model.bounds",
+                "inconsistent",
+            ),
+            (
+                format!(
+                    "{base}[controller.model.adaptive.bounds]\nlower = [{}]\nupper = [{}]\n",
+                    ["1.0"; 12].join(", "),
+                    ["2.0"; 12].join(", ")
+                ),
+                "controller.model.initial_estimate",
+                "inconsistent",
+            ),
+            (
+                format!("{base}[controller.model.exact]\nbeta = [1.0, 1.0, nan]\np = [0.0, 0.0, 0.0]\nfriction = [0.0, 0.0, 0.0]\ngravity_moment = [0.0, 0.0, 0.0]\n"),
+                "controller.model.parameters",
+                "finite",
+            ),
+            (
+                format!("{base}[controller.null_space.asymptotic.subtask.joint_target]\ntarget = inf\n"),
+                "controller.null_space.asymptotic.subtask.target",
+                "finite",
+            ),
+            (
+                format!(
+                    "{base}[controller.null_space.remark4.subtask.joint_limit_band]\nlower = [1.0, 0.0, 0.0]\n\
+                     upper = [0.0, 1.0, 1.0]\n"
+                ),
+                "controller.null_space.remark4.subtask.lower",
+                "inconsistent",
+            ),
+            (
+                "base = \"paper-set1\"\n[monitor.subtask.tool_orientation]\ntarget = nan\n".to_string(),
+                "monitor.subtask.target",
+                "finite",
+            ),
+        ] {
+            let e = expect_err(&text);
+            assert_eq!(e.field, field, "{e}");
+            assert!(e.message.contains(words), "{e}");
+            assert!(!e.message.starts_with(field), "the path is said once: {e}");
+        }
+    }
+
+    #[test]
+    fn a_monitor_beside_a_law_must_be_the_laws_own_subtask() {
+        let e =
+            expect_err("base = \"paper-set2\"\n[monitor.subtask.joint_target]\njoint = 3\ntarget = 0.0\n");
+        assert_eq!(e.field, "monitor.subtask");
+        let same = ok("base = \"paper-set2\"\n[monitor.subtask.joint_target]\njoint = 2\ntarget = 1.0\n");
+        assert_eq!(
+            same.build().ok().and_then(|b| b.monitored_subtask),
+            Some(joint_target(Joint::Second, 1.0))
+        );
+        // Set 1 with the law switched on keeps its (identical) monitor.
+        let s = ok(
+            "base = \"paper-set1\"\n[controller.null_space.asymptotic.subtask.joint_target]\njoint = 2\n\
+             target = 1.0\n",
+        );
+        assert!(s.monitor.is_some());
+    }
+
+    #[test]
     fn faults_and_bounds_parse_and_bad_values_are_named() {
         let sampled = "base = \"paper-set2-sampled-10k\"\n";
-        let s = parse(
-            &format!(
-                "{sampled}[faults]\npayload_step = {{ time = 25.0, mass = 1.0 }}\ndropped_samples = {{ at = \
-                 [1.0, 2.0], every = 1000 }}\ncorrupt_samples = [{{ time = 3.0, joint = 2, offset = 0.5 \
-                 }}]\nstuck_encoder = {{ joint = 3, from = 4.0 }}\nmissed_deadlines = {{ every = 7 }}\n\
-                 [controller.parameter_bounds]\nlower = [{lo}]\nupper = [{hi}]\n",
-                lo = ["-1.0"; 12].join(", "),
-                hi = ["100.0"; 12].join(", "),
-            ),
-            "f.toml",
-        )
-        .unwrap_or_else(|e| panic!("{e}"));
+        let s = ok(&format!(
+            "{sampled}[faults]\npayload_step = {{ time = 25.0, mass = 1.0 }}\ndropped_samples = {{ at = \
+             [1.0, 2.0], every = 1000 }}\ncorrupt_samples = [{{ time = 3.0, joint = 2, offset = 0.5 \
+             }}]\nstuck_encoder = {{ joint = 3, from = 4.0 }}\nmissed_deadlines = {{ every = 7 }}\n\
+             [controller.model.adaptive.bounds]\nlower = [{lo}]\nupper = [{hi}]\n",
+            lo = ["-1.0"; 12].join(", "),
+            hi = ["100.0"; 12].join(", "),
+        ));
         let f = s.faults.clone().unwrap_or_default();
         assert_eq!(f.corrupt_samples.len(), 1);
         assert_eq!(f.missed_deadlines.and_then(|m| m.every), Some(7));
         assert!(s.build().is_ok_and(|b| matches!(
             b.spec.model,
-            ModelKnowledge::Adaptive(a) if a.bounds.is_some()
+            ModelKnowledge::Adaptive(a) if a.bounds == Some(ParameterBounds {
+                lower: ParameterVector::repeat(-1.0),
+                upper: ParameterVector::repeat(100.0),
+            })
         )));
         let again = parse(&s.to_toml(), "again").unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(again, Scenario { base: None, ..s });
+        assert_eq!(again, s);
         for (text, field) in [
             (
                 "base = \"paper-set2\"\n[faults]\nstuck_encoder = { joint = 1, from = 1.0 }\n".to_string(),
@@ -977,22 +969,6 @@ mod tests {
                 "faults.missed_deadlines.every",
             ),
             (format!("{sampled}[faults]\nstuck = 1\n"), "faults.stuck"),
-            (
-                format!(
-                    "{sampled}[controller.parameter_bounds]\nlower = [{}]\nupper = [{}]\n",
-                    ["1.0"; 12].join(", "),
-                    ["2.0"; 12].join(", ")
-                ),
-                "controller.initial_estimate[0]",
-            ),
-            (
-                format!(
-                    "{sampled}[controller.parameter_bounds]\nlower = [{}]\nupper = [-1.0, {}]\n",
-                    ["0.0"; 12].join(", "),
-                    ["2.0"; 11].join(", ")
-                ),
-                "controller.parameter_bounds.lower[0]",
-            ),
         ] {
             let e = expect_err(&text);
             assert_eq!(e.field, field, "{e}");
@@ -1002,15 +978,11 @@ mod tests {
     #[test]
     fn wall_push_and_torque_loss_parse_into_the_plant_and_bad_values_are_named() {
         let sampled = "base = \"paper-set2-sampled-10k\"\n";
-        let s = parse(
-            &format!(
-                "{sampled}[faults.collision]\ntime = 12.0\npoint = [0.58, 0.0]\nnormal = [-0.7071, 0.7071]\n\
-                 stiffness = 1e5\ndamping = 50.0\n[faults.external_force]\ntime = 5.0\nduration = 0.1\n\
-                 force = [0.0, -20.0]\n[faults.torque_loss]\njoint = 2\ntime = 5.0\nfraction = 0.3\n"
-            ),
-            "f.toml",
-        )
-        .unwrap_or_else(|e| panic!("{e}"));
+        let s = ok(&format!(
+            "{sampled}[faults.collision]\ntime = 12.0\npoint = [0.58, 0.0]\nnormal = [-0.7071, 0.7071]\n\
+             stiffness = 1e5\ndamping = 50.0\n[faults.external_force]\ntime = 5.0\nduration = 0.1\n\
+             force = [0.0, -20.0]\n[faults.torque_loss]\njoint = 2\ntime = 5.0\nfraction = 0.3\n"
+        ));
         let plant = s.build().unwrap_or_else(|(f, m)| panic!("{f}: {m}")).plant;
         let wall = plant.faults.wall.unwrap_or_else(|| panic!("no wall"));
         assert!(
@@ -1029,7 +1001,7 @@ mod tests {
             .unwrap_or_else(|| panic!("no torque loss"));
         assert_eq!((loss.joint, loss.time, loss.fraction), (Joint::Second, 5.0, 0.3));
         let again = parse(&s.to_toml(), "again").unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(again, Scenario { base: None, ..s });
+        assert_eq!(again, s);
         let wall = "[faults.collision]\ntime = 1.0\npoint = [0.6, 0.0]\nstiffness = 1e4\ndamping = 0.0\n";
         let push = "[faults.external_force]\ntime = 1.0\n";
         let loss = "[faults.torque_loss]\n";
@@ -1067,7 +1039,7 @@ mod tests {
     #[test]
     fn a_file_without_a_name_is_named_after_the_file_not_its_base() {
         let s = parse(
-            "base = \"paper-set2\"\n[controller]\nk_s = 2.0\n",
+            "base = \"paper-set2\"\n[controller.config.gains]\nk_s = 2.0\n",
             "dir/my-run.toml",
         )
         .unwrap_or_else(|e| panic!("{e}"));
@@ -1075,8 +1047,11 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("host-sim-scenario-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap_or_else(|e| panic!("{e}"));
         let path = dir.join("slower-subtask.toml");
-        std::fs::write(&path, "base = \"paper-set2\"\n[controller]\nk_s = 1.0\n")
-            .unwrap_or_else(|e| panic!("{e}"));
+        std::fs::write(
+            &path,
+            "base = \"paper-set2\"\n[controller.config.gains]\nk_s = 1.0\n",
+        )
+        .unwrap_or_else(|e| panic!("{e}"));
         let loaded = load(&path.display().to_string()).unwrap_or_else(|e| panic!("{e}"));
         let _ = std::fs::remove_dir_all(&dir);
         assert_eq!(loaded.name, "slower-subtask");

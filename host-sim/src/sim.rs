@@ -245,7 +245,6 @@ pub fn run_built(scenario: &Scenario, built: &Built, options: RunOptions) -> Res
             options,
         ),
         SimulationSpec::Sampled {
-            rate_hz,
             max_substep,
             delay_samples,
         } => run_sampled(
@@ -254,7 +253,7 @@ pub fn run_built(scenario: &Scenario, built: &Built, options: RunOptions) -> Res
             controller.clone(),
             recorder,
             (theta0, dtheta0),
-            (rate_hz, max_substep, delay_samples),
+            (built.spec.config.sample_period, max_substep, delay_samples),
             options,
         ),
     };
@@ -442,14 +441,14 @@ fn run_sampled(
     mut controller: Ctrl,
     mut recorder: Recorder<'_>,
     (theta0, dtheta0): (Vector3<f64>, Vector3<f64>),
-    (rate_hz, max_substep, delay_samples): (f64, f64, u32),
+    (ts, max_substep, delay_samples): (f64, f64, u32),
     options: RunOptions,
 ) -> RunResult {
+    let rate_hz = 1.0 / ts;
     let mut plant = built.plant;
     let mut injector = Injector::new(scenario.faults.as_ref(), rate_hz);
     let mut measured = theta0;
     let mut pending = Vector3::zeros();
-    let ts = 1.0 / rate_hz;
     let dt_out = scenario.output_period;
     let n_ticks = (scenario.duration * rate_hz).round() as u64;
     let t_end = scenario.duration;
@@ -625,15 +624,7 @@ mod tests {
     fn sampled_data_approaches_continuous_time_as_the_rate_grows() {
         let s = short("paper-set2", 3.0);
         let reference = final_state(&s);
-        let sampled = |rate: f64| {
-            let mut x = s.clone();
-            x.simulation = SimulationSpec::Sampled {
-                rate_hz: rate,
-                max_substep: 1e-4,
-                delay_samples: 0,
-            };
-            distance(&final_state(&x), &reference)
-        };
+        let sampled = |rate: f64| distance(&final_state(&crate::stability::at_rate(&s, rate)), &reference);
         let (d5, d20) = (sampled(5_000.0), sampled(20_000.0));
         // Zero-order hold and Euler adaptation are first-order in T_s.
         assert!(d20 < d5 / 2.5, "{d5} → {d20}");
@@ -666,12 +657,7 @@ mod tests {
 
     #[test]
     fn sampled_log_hits_the_output_grid_at_any_rate() {
-        let mut s = short("paper-set2", 0.02);
-        s.simulation = SimulationSpec::Sampled {
-            rate_hz: 1234.0,
-            max_substep: 1e-4,
-            delay_samples: 0,
-        };
+        let s = crate::stability::at_rate(&short("paper-set2", 0.02), 1234.0);
         let r = run(&s, RunOptions::default()).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(r.samples.len(), 21);
         for (j, x) in r.samples.iter().enumerate() {
@@ -703,17 +689,24 @@ mod tests {
         upper[9] = 1.5;
         let mut lower = [-10.0; 12];
         lower[6] = -0.5;
-        s.controller.parameter_bounds = Some(crate::scenario::BoundsSpec { lower, upper });
-        let continuous = final_state(&s);
-        let mut sampled = s.clone();
-        sampled.simulation = SimulationSpec::Sampled {
-            rate_hz: 20_000.0,
-            max_substep: 1e-4,
-            delay_samples: 0,
+        let bounds = |s: &mut Scenario, b: Option<controller_core::ParameterBounds<f64>>| match &mut s
+            .controller
+            .model
+        {
+            ModelKnowledge::Adaptive(a) => a.bounds = b,
+            ModelKnowledge::Exact(_) => panic!("paper-set2 is adaptive"),
         };
-        let discrete = final_state(&sampled);
+        bounds(
+            &mut s,
+            Some(controller_core::ParameterBounds {
+                lower: ParameterVector::from(lower),
+                upper: ParameterVector::from(upper),
+            }),
+        );
+        let continuous = final_state(&s);
+        let discrete = final_state(&crate::stability::at_rate(&s, 20_000.0));
         let mut free = s.clone();
-        free.controller.parameter_bounds = None;
+        bounds(&mut free, None);
         let unprojected = final_state(&free);
         for x in [&continuous, &discrete] {
             assert!((x.phihat[9] - 1.5).abs() < 1e-9, "â₁ = {}", x.phihat[9]);

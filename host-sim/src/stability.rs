@@ -32,7 +32,7 @@ pub struct Probe {
     pub outcome: Outcome,
 }
 
-/// The scenario at a zero-order hold of `rate_hz`.
+/// The scenario at a zero-order hold of `rate_hz` (the controller's sample period 1/`rate_hz`).
 pub fn at_rate(base: &Scenario, rate_hz: f64) -> Scenario {
     let mut s = base.clone();
     let (max_substep, delay_samples) = match base.simulation {
@@ -44,10 +44,10 @@ pub fn at_rate(base: &Scenario, rate_hz: f64) -> Scenario {
         SimulationSpec::Continuous { .. } => (1e-4, 0),
     };
     s.simulation = SimulationSpec::Sampled {
-        rate_hz,
         max_substep,
         delay_samples,
     };
+    s.controller.config.sample_period = 1.0 / rate_hz;
     s.name = format!("{}-{:.0}hz", base.name, rate_hz);
     s
 }
@@ -174,9 +174,7 @@ pub fn min_eigenvalue_along(
 /// A warning to print before a sampled-data run whose rate the check predicts unstable
 /// (over the whole joint space, with the true inertia), or None.
 pub fn warning(scenario: &Scenario) -> Option<String> {
-    let SimulationSpec::Sampled { rate_hz, .. } = scenario.simulation else {
-        return None;
-    };
+    let rate_hz = scenario.rate_hz()?;
     let report = predict(scenario, rate_hz, &JointRange::full()).ok()?;
     (!report.stable).then(|| {
         format!(

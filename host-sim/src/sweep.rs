@@ -75,10 +75,10 @@ pub fn draw(base: &Scenario, spec: &SweepSpec, index: usize) -> Result<Scenario,
     s.name = format!("{}-sweep{index}", base.name);
     s.duration = spec.duration;
     s.simulation = SimulationSpec::Sampled {
-        rate_hz: spec.rate_hz,
         max_substep: 1e-4,
         delay_samples: 0,
     };
+    s.controller.config.sample_period = 1.0 / spec.rate_hz;
     let d = spec.parameter_spread;
     let factor = |rng: &mut rand::rngs::Xoshiro256PlusPlus| {
         if d > 0.0 {

@@ -215,8 +215,11 @@ fn csv_has_the_documented_schema_on_a_1ms_grid_in_si_units() {
 fn a_bad_scenario_file_names_the_file_and_the_field() {
     let dir = scratch("bad");
     let file = dir.join("typo.toml");
-    std::fs::write(&file, "base = \"paper-set2\"\n[controller]\nk_r = [20.0, 20.0]\n")
-        .unwrap_or_else(|e| panic!("{e}"));
+    std::fs::write(
+        &file,
+        "base = \"paper-set2\"\n[controller.config.gains]\nk_r = [20.0, 20.0]\n",
+    )
+    .unwrap_or_else(|e| panic!("{e}"));
     let out = bin()
         .arg("run")
         .arg(&file)
@@ -227,7 +230,7 @@ fn a_bad_scenario_file_names_the_file_and_the_field() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("typo.toml"), "{err}");
-    assert!(err.contains("controller.k_r"), "{err}");
+    assert!(err.contains("`controller.config.gains.k_r`"), "{err}");
     assert!(err.contains("expected an array of length 3"), "{err}");
     let out = bin()
         .args(["run", "no-such-scenario"])
