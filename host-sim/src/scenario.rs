@@ -1066,6 +1066,21 @@ mod tests {
     }
 
     #[test]
+    fn the_readme_example_parses_to_what_it_says() {
+        let readme = include_str!("../../README.md");
+        let start = readme
+            .find("```toml\nbase = ")
+            .unwrap_or_else(|| panic!("no scenario example in the README"));
+        let text = readme[start + 8..].split("```").next().unwrap_or_default();
+        let s = parse(text, "my-run.toml").unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.name, "my-run");
+        assert_eq!(s.rate_hz(), Some(8000.0));
+        assert_eq!(s.controller.config.gains.k_s, 2.0);
+        let (_, true_phi) = s.plant.resolve().unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(s.controller.model, ModelKnowledge::Exact(true_phi));
+    }
+
+    #[test]
     fn missing_files_are_reported_with_the_builtin_names() {
         let e = match load("/nonexistent/scenario.toml") {
             Ok(_) => panic!("must fail"),
