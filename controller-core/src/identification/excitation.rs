@@ -18,6 +18,8 @@ pub const HARMONICS: usize = 5;
 /// x_d(t) as a finite Fourier series with a smooth start (see the module).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct FourierTrajectory<T> {
     /// c, m: the start and the mean of the motion.
     pub center: [T; 2],

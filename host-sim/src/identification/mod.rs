@@ -4,7 +4,7 @@
 //!
 //! | file | job |
 //! |---|---|
-//! | [`scenario_keys`] | the scenario keys this adds (`[controller.composite]`, the Fourier trajectory) and their checks |
+//! | [`scenario_keys`] | the scenario keys this adds (`[composite]`, the Fourier trajectory) and their checks |
 //! | [`log`] | reads a run's CSV (host-sim's schema, the firmware recorder's too) |
 //! | [`excite`] | designs the Fourier coefficients for the condition number, within limits |
 //! | [`batch`] | weighted, outlier-robust least squares on the filtered regressor |
