@@ -1,6 +1,6 @@
 //! The reactions on the simulated arm, started by the supervisor's events on the paper's
 //! circle (10 kHz, noise): Stop1 after a joint limit and after over-speed, Stop2, the sensor
-//! stop for a frozen encoder, and the collision reflex against a wall (issue 11 §4).
+//! stop for a frozen encoder, and the collision reflex against a wall.
 
 mod common;
 mod supervision_sim;

@@ -1,5 +1,5 @@
-//! The supervisor on the paper's circle at 10 kHz, with 14-bit angles and velocity noise
-//! (issue 11 §4): every fault gives its event on the right joint in time, and nothing fires
+//! The supervisor on the paper's circle at 10 kHz, with 14-bit angles and velocity noise:
+//! every fault gives its event on the right joint in time, and nothing fires
 //! without a fault — from φ̂(0) = 0, with ±20 % parameter errors, and across a 1 kg payload
 //! (a load change, not a collision).
 

@@ -1,4 +1,4 @@
-//! The fault matrix of `host-sim faults` (issue 11 §2, §4): every fault of `[faults]` on every
+//! The fault matrix of `host-sim faults`: every fault of `[faults]` on every
 //! joint where it applies, plus a joint-limit crossing and an over-speed, each with the
 //! supervisor reporting only (the controller keeps running: what the fault does unchecked)
 //! and with its reactions on; and the fault-free runs whose events are false alarms.

@@ -442,7 +442,7 @@ impl Injector {
 
 #[cfg(test)]
 mod tests {
-    //! One test per fault of issue 6 §3, each stating the bound it checks. The bounds come
+    //! One test per fault, each stating the bound it checks. The bounds come
     //! from measurements (printed with `--nocapture`) with a margin; the README's fault table
     //! lists the measured values.
     use super::*;

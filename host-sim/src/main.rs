@@ -30,7 +30,7 @@ enum Command {
         snapshot: Option<PathBuf>,
     },
     /// Anti-windup and parameter projection with and without, a payload step and single
-    /// faults (issue 6): CSV and metrics per run, comparison figures (PNG+SVG).
+    /// faults: CSV and metrics per run, comparison figures (PNG+SVG).
     Robustness {
         /// Output folder.
         #[arg(long, default_value = "out")]
@@ -212,7 +212,7 @@ enum Command {
         #[arg(long, default_value_t = 0.01)]
         velocity_window: f64,
     },
-    /// The measured identification chain (issue 14 §3): run `excite`, identify, validate on
+    /// The measured identification chain: run `excite`, identify, validate on
     /// fresh runs, RLS along the log; writes identification.json, IDENTIFICATION.md, a figure.
     Identification {
         /// Output folder.

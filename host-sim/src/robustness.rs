@@ -1,4 +1,4 @@
-//! `host-sim robustness`: the remedies of issue 6 §2 (anti-windup, projection) and the
+//! `host-sim robustness`: the remedies for saturation and drift (anti-windup, projection) and the
 //! faults of §3 side by side, as comparison figures.
 
 use crate::faults::{CorruptSample, FaultSpec, StuckEncoder, TickSet};

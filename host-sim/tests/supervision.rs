@@ -1,4 +1,4 @@
-//! Issue 11 §4 in host-sim: the fault matrix of `host-sim faults` (set 2 at 10 kHz with the
+//! The supervision bounds in host-sim: the fault matrix of `host-sim faults` (set 2 at 10 kHz with the
 //! sub-task, 14-bit encoders, σ_θ = 10⁻⁴ rad, σ_θ̇ = 0.01 rad/s, φ̂(0) = 0, the supervisor
 //! handed the nominal φ) against the issue's bounds, and the false alarms of the fault-free
 //! runs: the paper's transient, the payload step, the one-hour soak (`SOAK_SECONDS` shortens

@@ -128,11 +128,11 @@ fn ratio(r: &Value) -> String {
         .unwrap_or_default()
 }
 
-/// Issue 11 §4's bounds and what the matrix measured.
+/// The supervision bounds and what the matrix measured.
 pub fn fault_bounds(i: &Inputs, _: &str) -> Result<String, String> {
     let v = summary(i)?;
     let on = |p: &str, j: &[u8]| names(p, j, "on");
-    let mut s = String::from("| issue 11 §4 (host-sim, supervisor on) | bound | measured |\n|---|---|---|\n");
+    let mut s = String::from("| fault (host-sim, supervisor on) | bound | measured |\n|---|---|---|\n");
     let stuck = on("stuck-encoder", &[1, 2, 3]);
     s.push_str(&format!(
         "| stuck encoder on joint 1 / 2 / 3 from {:.0} s | a sensor event on that joint, the true tip < 20 mm off the path then | {} after {}; tip {} off |\n",

@@ -31,7 +31,7 @@ pub fn run_all() -> Result<(), String> {
         sh(build.args(features))?;
     }
     // Unit, integration, property, fuzz and soak tests, and the doc tests (the README's
-    // example included, through the `integration-tests` crate).
+    // example included, through the `tests` crate).
     // Property tests draw random states; CI draws the same ones every time (a fixed seed,
     // unless PROPTEST_RNG_SEED is already set), so a red run can be reproduced exactly.
     // Locally, `cargo test` keeps exploring new states on every run.
@@ -64,7 +64,7 @@ pub fn run_all() -> Result<(), String> {
     Ok(())
 }
 
-/// Issue 11 §4: the supervised Monte-Carlo sweep (`host-sim sweep --supervisor`, 100 runs with
+/// The supervised Monte-Carlo sweep (`host-sim sweep --supervisor`, 100 runs with
 /// ±20 % parameter errors) raises no event (every event is a false alarm: no fault is injected).
 fn no_false_alarms_in_the_sweep(inputs: &crate::generated::Inputs) -> Result<(), String> {
     let Some(sweep) = &inputs.sweep else {

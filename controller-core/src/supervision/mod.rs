@@ -1,4 +1,4 @@
-//! Supervision (issue 11): detect collisions and sensor faults from the model, and stop the
+//! Supervision: detect collisions and sensor faults from the model, and stop the
 //! arm in a defined way.
 //!
 //! | job | where |

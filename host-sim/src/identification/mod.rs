@@ -1,4 +1,4 @@
-//! Identification of the arm's φ (issue 14): exciting trajectories (`host-sim excite`),
+//! Identification of the arm's φ: exciting trajectories (`host-sim excite`),
 //! batch least squares from a logged CSV (`host-sim identify`), and the measured chain of
 //! both against the simulated arm (`host-sim identification`).
 //!

@@ -1,4 +1,4 @@
-//! Supervision in host-sim (issue 11 §2): the scenario's `[supervisor]` table ([`spec`]),
+//! Supervision in host-sim: the scenario's `[supervisor]` table ([`spec`]),
 //! the supervisor and its reactions in the sampled-data loop ([`monitor`]), and what a run's
 //! `<name>_metrics.json` says about them ([`SupervisorMetrics`]).
 
