@@ -32,7 +32,7 @@ fn composite_spec(null_space: NullSpaceChoice<f64>, period: f64) -> ControllerSp
     let mut s = ControllerSpec::paper_adaptive(period);
     s.model = ModelKnowledge::Composite {
         adaptation: AdaptationConfig::paper(),
-        composite: composite_config(),
+        prediction: composite_config(),
     };
     s.null_space = null_space;
     s.config.torque_limit = [1e9; 3];
@@ -435,7 +435,7 @@ fn convergence(gamma: ParameterVector<f64>, kappa: Option<f64>, seconds: usize) 
     let model = match kappa {
         Some(k) => ModelKnowledge::Composite {
             adaptation,
-            composite: CompositeConfig {
+            prediction: CompositeConfig {
                 filter_bandwidth: LAMBDA,
                 prediction_weight: k,
             },

@@ -279,7 +279,7 @@ fn step_is_the_law_then_the_clip_then_the_euler_update() {
             if composite {
                 spec.model = ModelKnowledge::Composite {
                     adaptation: AdaptationConfig::paper(),
-                    composite: CompositeConfig {
+                    prediction: CompositeConfig {
                         filter_bandwidth: 2.0,
                         prediction_weight: 0.1,
                     },

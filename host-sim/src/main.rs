@@ -222,6 +222,16 @@ enum Command {
         #[arg(long)]
         snapshot: Option<PathBuf>,
     },
+    /// Composite adaptation against the plain law: the exciting trajectory and set 2 at 10 kHz;
+    /// writes composite.json, COMPOSITE.md and the ‖φ̂ − φ‖/‖φ‖ figure.
+    Composite {
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Also write COMPOSITE.md and the figure into this folder (e.g. host-sim).
+        #[arg(long)]
+        snapshot: Option<PathBuf>,
+    },
     /// Print M, C(θ,θ̇)θ̇, G, x and J at one state as JSON.
     Model {
         /// Arm parameter file (TOML): l, g, [fd], and m, lc, I or beta, p, a.
@@ -350,6 +360,24 @@ fn dispatch(command: Command) -> Result<(), String> {
         ),
         Command::Identification { out, snapshot } => {
             host_sim::identification::commands::identification(&out, snapshot.as_deref())
+        }
+        Command::Composite { out, snapshot } => {
+            let r = host_sim::identification::composite::composite(&out, snapshot.as_deref())?;
+            for m in r.exciting.iter().chain(&r.set2) {
+                println!(
+                    "{:<28} ‖φ̂ − φ‖/‖φ‖ 10/20/30 s/end {:.4} {:.4} {:.4} {:.4}, below 5 % from {:?} s, max ‖e‖ after 10 s {:.3e} m",
+                    m.name, m.error_at[0], m.error_at[1], m.error_at[2], m.error_at[3], m.below_target_from,
+                    m.max_task_error_after_10s
+                );
+            }
+            println!(
+                "targets: exciting {}, set 2 tracking no worse {}; wrote composite.json, COMPOSITE.md, {}.png in {}",
+                r.exciting_target_met,
+                r.set2_tracking_no_worse,
+                host_sim::identification::composite::FIGURE,
+                out.display()
+            );
+            Ok(())
         }
     }
 }

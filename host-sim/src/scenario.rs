@@ -65,11 +65,6 @@ pub struct Scenario {
     /// The supervisor and its reactions (sampled-data mode only); see [`crate::supervision`].
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub supervisor: Option<SupervisorSpec>,
-    /// Composite adaptation (with an adaptive `controller.model`); see
-    /// [`crate::identification::CompositeSpec`]. Accepted so that files can be prepared; a
-    /// run refuses it until the controller implements it.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub composite: Option<crate::identification::CompositeSpec>,
 }
 
 fn default_output_period() -> f64 {
@@ -226,6 +221,15 @@ pub const BUILTIN: &[(&str, &str)] = &[
         include_str!("../scenarios/fault-payload-step.toml"),
     ),
     ("excite", include_str!("../scenarios/excite.toml")),
+    (
+        "excite-composite",
+        include_str!("../scenarios/excite-composite.toml"),
+    ),
+    (
+        "excite-composite-payload",
+        include_str!("../scenarios/excite-composite-payload.toml"),
+    ),
+    ("composite-set2", include_str!("../scenarios/composite-set2.toml")),
     (
         "excite-validation",
         include_str!("../scenarios/excite-validation.toml"),
@@ -526,8 +530,16 @@ impl Scenario {
             ModelKnowledge::Exact(p) => ExactModel::new(p).validate(),
             ModelKnowledge::Composite {
                 adaptation,
-                composite,
-            } => Composite::new(*adaptation, *composite).validate(),
+                prediction,
+            } => {
+                // Γ's errors name `model.gamma`; here Γ is under `composite.adaptation`.
+                adaptation.validate().map_err(|e| {
+                    let (field, message) = refused("controller", e);
+                    let inner = field.trim_start_matches("controller.model.");
+                    (format!("controller.model.composite.adaptation.{inner}"), message)
+                })?;
+                Composite::new(*adaptation, *prediction).validate()
+            }
         }
         .map_err(|e| refused("controller", e))?;
         if let Some(s) = spec.null_space.subtask() {

@@ -227,7 +227,6 @@ pub fn run(scenario: &Scenario, options: RunOptions) -> Result<RunResult, String
 
 /// Runs an already built scenario (lets sweeps change the plant or the state).
 pub fn run_built(scenario: &Scenario, built: &Built, options: RunOptions) -> Result<RunResult, String> {
-    crate::identification::refuse_unwired(scenario)?;
     let controller = AnyController::new(built.spec).map_err(|e| format!("controller configuration: {e}"))?;
     let gamma = built.spec.model.adaptation().map(|a| a.gamma);
     let n_out = (scenario.duration / scenario.output_period).round() as usize;

@@ -332,11 +332,15 @@ impl<T: Real> CompositeConfig<T> {
     pub fn validate(&self) -> Result<(), ConfigError> {
         let lam = self.filter_bandwidth;
         if !(lam.finite() && lam > T::zero()) {
-            return Err(ConfigError::NotPositive("model.composite.filter_bandwidth"));
+            return Err(ConfigError::NotPositive(
+                "model.composite.prediction.filter_bandwidth",
+            ));
         }
         let k = self.prediction_weight;
         if !(k.finite() && k >= T::zero()) {
-            return Err(ConfigError::Negative("model.composite.prediction_weight"));
+            return Err(ConfigError::Negative(
+                "model.composite.prediction.prediction_weight",
+            ));
         }
         Ok(())
     }
@@ -437,7 +441,7 @@ impl<T: Real> ParameterLaw<T> for Composite<T> {
             self.composite.filter_bandwidth,
             config.sample_period,
         )
-        .map_err(|_| ConfigError::Inconsistent("model.composite.filter_bandwidth"))?;
+        .map_err(|_| ConfigError::Inconsistent("model.composite.prediction.filter_bandwidth"))?;
         self.adaptive.prepare(config)?;
         self.geometry = config.geometry;
         self.filter = filter;

@@ -19,7 +19,7 @@ use nalgebra::Vector3;
 /// Where Yφ's parameters come from, as a value.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case", deny_unknown_fields))]
 pub enum ModelKnowledge<T: Real> {
     /// Exact-model controller (17): φ known.
     Exact(DynamicParameters<T>),
@@ -30,7 +30,7 @@ pub enum ModelKnowledge<T: Real> {
         /// Γ, φ̂(0), anti-windup, bounds: as for the plain law.
         adaptation: AdaptationConfig<T>,
         /// λ and κ of the prediction error.
-        composite: CompositeConfig<T>,
+        prediction: CompositeConfig<T>,
     },
 }
 
@@ -46,7 +46,7 @@ impl<T: Real> ModelKnowledge<T> {
     /// λ and κ of composite adaptation (`None` otherwise).
     pub fn composite(&self) -> Option<&CompositeConfig<T>> {
         match self {
-            ModelKnowledge::Composite { composite, .. } => Some(composite),
+            ModelKnowledge::Composite { prediction, .. } => Some(prediction),
             _ => None,
         }
     }
@@ -235,10 +235,10 @@ impl<T: Real> AnyController<T> {
             ),
             ModelKnowledge::Composite {
                 adaptation,
-                composite,
+                prediction,
             } => build!(
                 spec.config,
-                Composite::new(adaptation, composite),
+                Composite::new(adaptation, prediction),
                 spec.null_space,
                 CompositeNone,
                 CompositeFirst,

@@ -230,7 +230,7 @@ pub struct CompactFilter<T> {
 
 impl<T: Real> CompactFilter<T> {
     /// W(s) = λ/(s+λ) at `bandwidth` λ (rad/s) for servo ticks of `sample_period` T (s),
-    /// λT ∈ (0, 10] (the signals are filtered at 2T), for an arm in gravity `gravity` (m/s²).
+    /// 2λT ∈ (0, 20] (the signals are filtered at 2T), for an arm in gravity `gravity` (m/s²).
     pub fn new(gravity: T, bandwidth: T, sample_period: T) -> Result<Self, ConfigError> {
         if !gravity.finite() {
             return Err(ConfigError::NotFinite("geometry.gravity"));

@@ -30,8 +30,8 @@ use controller_core::model::kinematics::Kinematics;
 use controller_core::model::regressor::Regressor;
 use controller_core::model::trig::JointTrig;
 use controller_core::{
-    AdaptationConfig, AnyTrajectory, ControllerConfig, ControllerSpec, Gains, ModelKnowledge,
-    NullSpaceChoice, ParameterVector,
+    AdaptationConfig, AnyTrajectory, CompositeConfig, ControllerConfig, ControllerSpec, Gains,
+    ModelKnowledge, NullSpaceChoice, ParameterVector,
 };
 use controller_core::{ArmGeometry, DynamicParameters, PhysicalParameters, Trajectory};
 use nalgebra::{SMatrix, Vector3};
@@ -150,6 +150,9 @@ pub struct Prediction {
     pub peak_torque: [f64; 3],
     /// min det(JJᵀ), m⁴.
     pub min_manipulability_sq: f64,
+    /// mean ‖column i of Y_f‖² along the path: how strongly the motion excites each
+    /// parameter (sizes composite adaptation's gains).
+    pub regressor_power: [f64; 12],
 }
 
 impl Prediction {
@@ -242,6 +245,7 @@ pub fn predict_path(
         peak_speed: [0.0; 3],
         peak_torque: [0.0; 3],
         min_manipulability_sq: f64::INFINITY,
+        regressor_power: [f64::NAN; 12],
     };
     let mut violation = 0.0;
     for k in 0..=n {
@@ -296,6 +300,8 @@ pub fn predict_path(
         p.scaled_condition_number = a.scaled_condition_number;
         p.relative_condition_number = b.condition_number;
     }
+    let samples = f64::from(info.samples().max(1));
+    p.regressor_power = core::array::from_fn(|i| info.matrix()[(i, i)] / samples);
     p
 }
 
@@ -309,6 +315,7 @@ fn infeasible() -> Prediction {
         peak_speed: [f64::NAN; 3],
         peak_torque: [f64::NAN; 3],
         min_manipulability_sq: f64::NAN,
+        regressor_power: [f64::NAN; 12],
     }
 }
 
@@ -426,34 +433,57 @@ pub fn scenario(
         }),
         faults: None,
         supervisor: None,
-        composite: None,
     }
 }
 
-/// The composite-adaptation version of an excitation scenario: the adaptive law with the
-/// paper's Γ from φ̂(0) = 0 and `[composite]` (refused by `host-sim run` until
-/// the controller implements it).
-pub fn composite_scenario(base: &Scenario) -> Scenario {
+/// λ of composite adaptation's W(s) = λ/(s+λ) in the exciting scenarios, rad/s
+/// (identification's choice: velocity noise enters Y_f as λσ).
+pub const COMPOSITE_BANDWIDTH: f64 = 2.0;
+/// κ of composite adaptation in the exciting scenarios, rad/(N·m·s).
+pub const COMPOSITE_WEIGHT: f64 = 1.0;
+/// The slowest rate, 1/s, at which the prediction term alone moves a parameter along its own
+/// column: Γᵢ κ mean‖Y_f,ᵢ‖² ≥ this.
+pub const COMPOSITE_RATE: f64 = 5.0;
+
+/// Γ for composite adaptation on a motion: the paper's Γᵢ, raised to
+/// [`COMPOSITE_RATE`] / (κ mean‖Y_f,ᵢ‖²) where the motion would move φ̂ᵢ more slowly (the
+/// paper's Γ was tuned for tracking on the circle; on its own the prediction term would take
+/// minutes for the inertial lumps).
+pub fn composite_gamma(prediction: &Prediction) -> ParameterVector<f64> {
+    let paper = AdaptationConfig::<f64>::paper().gamma;
+    let power = ParameterVector::from(prediction.regressor_power);
+    paper.zip_map(&power, |g, p| {
+        if p.is_finite() && p > 0.0 {
+            g.max(COMPOSITE_RATE / (COMPOSITE_WEIGHT * p))
+        } else {
+            g
+        }
+    })
+}
+
+/// The composite-adaptation version of an excitation scenario: from φ̂(0) = 0 with
+/// [`composite_gamma`] of the designed motion.
+pub fn composite_scenario(base: &Scenario, prediction: &Prediction) -> Scenario {
     let mut s = base.clone();
     s.name = format!("{}-composite", base.name);
     s.description = format!("{}, adaptive with composite adaptation", base.description);
     let mut adaptation = AdaptationConfig::<f64>::paper();
-    adaptation.gamma = ParameterVector::from([
-        0.1, 0.75, 1.5, 0.035, 1.1, 0.05, 40.0, 30.0, 30.0, 10.0, 10.0, 10.0,
-    ]);
+    adaptation.gamma = composite_gamma(prediction);
     adaptation.initial_estimate = ParameterVector::zeros();
-    s.controller.model = ModelKnowledge::Adaptive(adaptation);
-    s.composite = Some(super::CompositeSpec {
-        filter_bandwidth: 2.0,
-        prediction_weight: 0.1,
-    });
+    s.controller.model = ModelKnowledge::Composite {
+        adaptation,
+        prediction: CompositeConfig {
+            filter_bandwidth: COMPOSITE_BANDWIDTH,
+            prediction_weight: COMPOSITE_WEIGHT,
+        },
+    };
     s
 }
 
 /// [`composite_scenario`] with a 1 kg point mass added at the tip at `time` s (the payload
 /// step whose β, p and a lumps composite adaptation should follow).
-pub fn composite_payload_scenario(base: &Scenario, time: f64) -> Scenario {
-    let mut s = composite_scenario(base);
+pub fn composite_payload_scenario(base: &Scenario, prediction: &Prediction, time: f64) -> Scenario {
+    let mut s = composite_scenario(base, prediction);
     s.name = format!("{}-composite-payload", base.name);
     s.description = format!("{}, 1 kg tip payload from t = {time} s", s.description);
     s.faults = Some(crate::faults::FaultSpec {

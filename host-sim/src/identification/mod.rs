@@ -4,20 +4,22 @@
 //!
 //! | file | job |
 //! |---|---|
-//! | [`scenario_keys`] | the scenario keys this adds (`[composite]`, the Fourier trajectory) and their checks |
+//! | [`scenario_keys`] | the Fourier trajectory's checks; composite adaptation only in sampled mode |
 //! | [`log`] | reads a run's CSV (host-sim's schema, the firmware recorder's too) |
 //! | [`excite`] | designs the Fourier coefficients for the condition number, within limits |
 //! | [`batch`] | weighted, outlier-robust least squares on the filtered regressor |
 //! | [`params_file`] | writes the lumped parameter TOML `host-sim model` and scenarios read |
 //! | [`report`] | runs excitation → identification → validation and writes the results |
+//! | [`composite`] | composite adaptation against the plain law, measured (`host-sim composite`) |
 //! | [`commands`] | the three subcommands' front ends (arguments in, text out) |
 
 pub mod batch;
 pub mod commands;
+pub mod composite;
 pub mod excite;
 pub mod log;
 pub mod params_file;
 pub mod report;
 pub mod scenario_keys;
 
-pub use scenario_keys::{refuse_unwired, validate_scenario_keys, CompositeSpec};
+pub use scenario_keys::validate_scenario_keys;

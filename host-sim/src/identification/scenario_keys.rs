@@ -1,21 +1,9 @@
-//! Scenario keys for identification: the `fourier` trajectory's checks and `[composite]`,
-//! which the scenario accepts (so files can be prepared) and a run refuses until the
-//! controller implements composite adaptation.
+//! Scenario keys for identification: the `fourier` trajectory's checks, and where composite
+//! adaptation (`[controller.model.composite]`, controller-core's `ModelKnowledge::Composite`)
+//! can run.
 
-use crate::scenario::Scenario;
+use crate::scenario::{Scenario, SimulationSpec};
 use controller_core::{AnyTrajectory, ModelKnowledge};
-use serde::{Deserialize, Serialize};
-
-/// `[composite]`: composite adaptation φ̂̇ = Γ(Yᵀr − κY_fᵀ(Y_fφ̂ − W[τ]))
-/// (`controller_core::identification::composite`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CompositeSpec {
-    /// λ of the filter W(s) = λ/(s+λ), rad/s.
-    pub filter_bandwidth: f64,
-    /// κ, rad/(N·m·s): the weight of the prediction error against the tracking error.
-    pub prediction_weight: f64,
-}
 
 /// Checks the keys this module adds; (field, message) like the rest of `Scenario::validate`.
 pub fn validate_scenario_keys(s: &Scenario) -> Result<(), (String, String)> {
@@ -47,52 +35,13 @@ pub fn validate_scenario_keys(s: &Scenario) -> Result<(), (String, String)> {
             ));
         }
     }
-    if let Some(c) = &s.composite {
-        if !matches!(s.controller.model, ModelKnowledge::Adaptive(_)) {
-            return Err((
-                "composite".into(),
-                "only with an adaptive law (`[controller.model.adaptive]`)".into(),
-            ));
-        }
-        if !(c.filter_bandwidth.is_finite() && c.filter_bandwidth > 0.0) {
-            return Err((
-                "composite.filter_bandwidth".into(),
-                format!(
-                    "expected a finite number of rad/s greater than zero, got {}",
-                    c.filter_bandwidth
-                ),
-            ));
-        }
-        if let Some(rate_hz) = s.rate_hz() {
-            if c.filter_bandwidth / rate_hz > 20.0 {
-                return Err((
-                    "composite.filter_bandwidth".into(),
-                    format!(
-                        "{} rad/s is more than 20 time constants per servo period at {rate_hz} Hz",
-                        c.filter_bandwidth
-                    ),
-                ));
-            }
-        }
-        if !(c.prediction_weight.is_finite() && c.prediction_weight >= 0.0) {
-            return Err((
-                "composite.prediction_weight".into(),
-                format!("expected a finite number ≥ 0, got {}", c.prediction_weight),
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// A run of a scenario with `[composite]` is refused, by name, until the controller
-/// implements it: running the plain law instead would report the wrong thing.
-pub fn refuse_unwired(s: &Scenario) -> Result<(), String> {
-    if s.composite.is_some() {
-        return Err(format!(
-            "scenario `{}`: `composite` is set, but the Controller does not implement \
-             composite adaptation yet (the law must add FilteredRegressor::composite_term to \
-             Yᵀr); remove the table to run the plain law",
-            s.name
+    let composite = matches!(s.controller.model, ModelKnowledge::Composite { .. });
+    if composite && matches!(s.simulation, SimulationSpec::Continuous { .. }) {
+        return Err((
+            "controller.model.composite".into(),
+            "composite adaptation filters θ, θ̇ and τ once per servo tick: it runs in sampled mode \
+             (`[simulation] mode = \"sampled\"`)"
+                .into(),
         ));
     }
     Ok(())
@@ -103,30 +52,45 @@ mod tests {
     use crate::scenario::parse;
 
     #[test]
-    fn composite_keys_parse_are_checked_by_name_and_a_run_refuses_them() {
-        let ok = "base = \"paper-set2\"\nname = \"c\"\n[composite]\nfilter_bandwidth = 2.0\nprediction_weight = 0.1\n";
+    fn composite_keys_parse_and_are_checked_by_name() {
+        let ok = "base = \"paper-set2-sampled-10k\"\nname = \"c\"\n\
+                  [controller.model.composite.adaptation]\n\
+                  gamma = [0.1, 0.75, 1.5, 0.035, 1.1, 0.05, 40.0, 30.0, 30.0, 10.0, 10.0, 10.0]\n\
+                  initial_estimate = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]\n\
+                  [controller.model.composite.prediction]\nfilter_bandwidth = 2.0\nprediction_weight = 0.1\n";
         let s = parse(ok, "c.toml").unwrap_or_else(|e| panic!("{e}"));
+        assert!(s.controller.model.composite().is_some());
         let again = parse(&s.to_toml(), "again").unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(again.composite, s.composite);
-        let e = crate::sim::run(&s, Default::default()).err().unwrap_or_default();
-        assert!(
-            e.contains("`composite`") && e.contains("does not implement"),
-            "{e}"
-        );
+        assert_eq!(again.controller, s.controller);
         for (text, field) in [
-            (ok.replace("2.0", "-1.0"), "composite.filter_bandwidth"),
-            (ok.replace("0.1", "nan"), "composite.prediction_weight"),
-            (ok.replace("prediction_weight", "weight"), "composite.weight"),
             (
-                "base = \"paper-set2-emk\"\nname = \"c\"\n[composite]\nfilter_bandwidth = 2.0\nprediction_weight = 0.1\n"
-                    .to_string(),
-                "composite",
+                ok.replace("2.0", "-1.0"),
+                "controller.model.composite.prediction.filter_bandwidth",
+            ),
+            (
+                ok.replace("0.1\n", "nan\n"),
+                "controller.model.composite.prediction.prediction_weight",
+            ),
+            // 2λT > 20 at 10 kHz: beyond what the per-tick filter discretises.
+            (
+                ok.replace("2.0", "150000.0"),
+                "controller.model.composite.prediction.filter_bandwidth",
+            ),
+            (
+                ok.replace("prediction_weight", "weight"),
+                "controller.model.composite.prediction.weight",
+            ),
+            (
+                ok.replace("paper-set2-sampled-10k", "paper-set2"),
+                "controller.model.composite",
             ),
         ] {
-            let e = parse(&text, "bad.toml").err().unwrap_or_else(|| panic!("accepted:\n{text}"));
-            assert_eq!(e.field, field, "{e}");
+            let e = parse(&text, "bad.toml")
+                .err()
+                .unwrap_or_else(|| panic!("accepted:\n{text}"));
+            assert!(e.field.starts_with(field), "{field}: {e}");
         }
-        // The prepared files parse.
+        // The composite files parse.
         for (name, text) in [
             (
                 "composite-set2.toml",
@@ -142,7 +106,7 @@ mod tests {
             ),
         ] {
             let s = parse(text, name).unwrap_or_else(|e| panic!("{e}"));
-            assert!(s.composite.is_some(), "{name}");
+            assert!(s.controller.model.composite().is_some(), "{name}");
         }
     }
 

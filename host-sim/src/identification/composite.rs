@@ -1,0 +1,269 @@
+//! `host-sim composite`: composite adaptation against the plain law, measured. Runs the
+//! exciting trajectory (`excite-composite`, and the same with the prediction term dropped) and
+//! set 2 at 10 kHz (`composite-set2` against `paper-set2-sampled-10k`), and writes
+//! `composite.json`, `COMPOSITE.md` and the ‖φ̂ − φ‖/‖φ‖ figure.
+
+use crate::plots::{save, Chart, Legend, Series, PALETTE};
+use crate::scenario::{self, Scenario};
+use crate::sim::{self, RunOptions, Sample};
+use controller_core::{ModelKnowledge, ParameterVector};
+use serde::Serialize;
+use std::path::Path;
+
+/// The issue's convergence target: ‖φ̂ − φ‖/‖φ‖ below this …
+pub const TARGET_ERROR: f64 = 0.05;
+/// … within this many seconds on the exciting trajectory, and staying there.
+pub const TARGET_TIME: f64 = 30.0;
+
+/// One run's measured numbers.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunMetrics {
+    /// Scenario name.
+    pub name: String,
+    /// What the run is.
+    pub what: String,
+    /// ‖φ̂ − φ‖/‖φ‖ at 10, 20, 30 s and at the end.
+    pub error_at: [f64; 4],
+    /// The end time, s.
+    pub t_end: f64,
+    /// From when on ‖φ̂ − φ‖/‖φ‖ stays below [`TARGET_ERROR`] to the end (None: never).
+    pub below_target_from: Option<f64>,
+    /// The largest ‖φ̂ − φ‖/‖φ‖ after [`TARGET_TIME`].
+    pub max_error_after_target_time: f64,
+    /// max ‖e‖ after 10 s, m.
+    pub max_task_error_after_10s: f64,
+    /// RMS ‖e‖ after 10 s, m.
+    pub rms_task_error_after_10s: f64,
+    /// (φ̂ᵢ − φᵢ)/φᵢ at the end.
+    pub final_relative_errors: [f64; 12],
+}
+
+/// Everything `host-sim composite` measured.
+#[derive(Debug, Clone, Serialize)]
+pub struct CompositeReport {
+    /// Exciting trajectory: composite, then the plain law with the same Γ.
+    pub exciting: [RunMetrics; 2],
+    /// Set 2 at 10 kHz: composite, then the plain law.
+    pub set2: [RunMetrics; 2],
+    /// Γ of the exciting composite run.
+    pub exciting_gamma: [f64; 12],
+    /// Whether the exciting composite run meets the target (below 5 % by 30 s, staying).
+    pub exciting_target_met: bool,
+    /// Whether composite set 2 tracks no worse than the plain law (max ‖e‖ after 10 s).
+    pub set2_tracking_no_worse: bool,
+}
+
+/// The same scenario with the prediction term dropped (the plain law, same Γ and φ̂(0)).
+pub fn plain_version(s: &Scenario) -> Scenario {
+    let mut p = s.clone();
+    if let ModelKnowledge::Composite { adaptation, .. } = s.controller.model {
+        p.controller.model = ModelKnowledge::Adaptive(adaptation);
+    }
+    p.name = format!("{}-plain", s.name);
+    p
+}
+
+fn measure(s: &Scenario, what: &str) -> Result<(RunMetrics, Vec<Sample>), String> {
+    let truth = s.plant.resolve()?.1.to_vector();
+    let r = sim::run(s, RunOptions::default())?;
+    if !matches!(r.outcome, sim::Outcome::Completed) {
+        return Err(format!("{}: {:?}", s.name, r.outcome));
+    }
+    let error = |x: &Sample| (ParameterVector::from(x.phihat) - truth).norm() / truth.norm();
+    let at = |t: f64| {
+        r.samples
+            .iter()
+            .find(|x| x.t >= t - 1e-9)
+            .or(r.samples.last())
+            .map_or(f64::NAN, error)
+    };
+    let t_end = r.samples.last().map_or(0.0, |x| x.t);
+    let last_above = r.samples.iter().rposition(|x| error(x) >= TARGET_ERROR);
+    let below_target_from = match last_above {
+        None => Some(0.0),
+        Some(i) if i + 1 < r.samples.len() => r.samples.get(i + 1).map(|x| x.t),
+        Some(_) => None,
+    };
+    let after = |t: f64| r.samples.iter().filter(move |x| x.t > t);
+    let max_error_after_target_time = after(TARGET_TIME).map(error).fold(0.0, f64::max);
+    let norm_e = |x: &Sample| x.e[0].hypot(x.e[1]);
+    let max_task_error_after_10s = after(10.0).map(norm_e).fold(0.0, f64::max);
+    let (sum, n) = after(10.0).fold((0.0, 0usize), |(a, n), x| (a + norm_e(x).powi(2), n + 1));
+    let final_phi = r.samples.last().map_or([f64::NAN; 12], |x| x.phihat);
+    let final_relative_errors = core::array::from_fn(|i| (final_phi[i] - truth[i]) / truth[i]);
+    Ok((
+        RunMetrics {
+            name: s.name.clone(),
+            what: what.to_string(),
+            error_at: [at(10.0), at(20.0), at(30.0), at(t_end)],
+            t_end,
+            below_target_from,
+            max_error_after_target_time,
+            max_task_error_after_10s,
+            rms_task_error_after_10s: (sum / n.max(1) as f64).sqrt(),
+            final_relative_errors,
+        },
+        r.samples,
+    ))
+}
+
+fn error_series(s: &Scenario, samples: &[Sample]) -> Result<Vec<(f64, f64)>, String> {
+    let truth = s.plant.resolve()?.1.to_vector();
+    Ok(crate::plots::decimate(samples, 2000)
+        .into_iter()
+        .map(|x| {
+            (
+                x.t,
+                (ParameterVector::from(x.phihat) - truth).norm() / truth.norm(),
+            )
+        })
+        .collect())
+}
+
+/// The figure's file name (without extension).
+pub const FIGURE: &str = "composite_phi_error";
+
+/// Runs the four scenarios, writes `composite.json`, `COMPOSITE.md` and the figure to `out`
+/// (and, with `snapshot`, `COMPOSITE.md` and the PNG into `<snapshot>/` and
+/// `<snapshot>/figures/`).
+pub fn composite(out: &Path, snapshot: Option<&Path>) -> Result<CompositeReport, String> {
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let load = |n: &str| scenario::load(n).map_err(|e| e.to_string());
+    let excite = load("excite-composite")?;
+    let set2 = load("composite-set2")?;
+    let set2_plain = load("paper-set2-sampled-10k")?;
+    let excite_plain = plain_version(&excite);
+    let (ec, ec_s) = measure(
+        &excite,
+        "exciting trajectory, composite (κ = 1, Γ sized to the motion)",
+    )?;
+    let (ep, ep_s) = measure(&excite_plain, "exciting trajectory, plain law, same Γ")?;
+    let (sc, sc_s) = measure(&set2, "set 2 at 10 kHz, composite (paper's Γ, κ = 1)")?;
+    let (sp, sp_s) = measure(&set2_plain, "set 2 at 10 kHz, plain law (paper's Γ)")?;
+    let exciting_gamma = excite
+        .controller
+        .model
+        .adaptation()
+        .map_or([f64::NAN; 12], |a| a.gamma.into());
+    let exciting_target_met = ec.below_target_from.is_some_and(|t| t <= TARGET_TIME);
+    let set2_tracking_no_worse = sc.max_task_error_after_10s <= sp.max_task_error_after_10s;
+    let report = CompositeReport {
+        exciting: [ec, ep],
+        set2: [sc, sp],
+        exciting_gamma,
+        exciting_target_met,
+        set2_tracking_no_worse,
+    };
+    let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
+    std::fs::write(out.join("composite.json"), json).map_err(|e| format!("{}: {e}", out.display()))?;
+    let panel = |title: &str, runs: [(&Scenario, &[Sample], &str); 2]| -> Result<Chart, String> {
+        let mut series = Vec::new();
+        for (i, (s, samples, label)) in runs.into_iter().enumerate() {
+            series.push(Series::solid(label, PALETTE[i], error_series(s, samples)?));
+        }
+        let n = series.first().and_then(|s| s.points.last()).map_or(60.0, |p| p.0);
+        series.push(Series::dashed(
+            "5 %",
+            PALETTE[2],
+            vec![(0.0, TARGET_ERROR), (n, TARGET_ERROR)],
+        ));
+        Ok(Chart {
+            title: title.into(),
+            x_label: "t [s]".into(),
+            y_label: "‖φ̂ − φ‖ / ‖φ‖".into(),
+            series,
+            log_y: true,
+            legend: Legend::UpperRight,
+            ..Chart::default()
+        })
+    };
+    let panels = [
+        panel(
+            "exciting trajectory (14-bit encoders, 0.01 rad/s velocity noise, no projection)",
+            [
+                (&excite, &ec_s, "composite"),
+                (&excite_plain, &ep_s, "plain law, same Γ"),
+            ],
+        )?,
+        panel(
+            "set 2 (paper's circle) at 10 kHz",
+            [(&set2, &sc_s, "composite"), (&set2_plain, &sp_s, "plain law")],
+        )?,
+    ];
+    save(&out.join(FIGURE), &panels, (1000, 800))?;
+    let md = markdown(&report);
+    std::fs::write(out.join("COMPOSITE.md"), &md).map_err(|e| format!("{}: {e}", out.display()))?;
+    if let Some(dir) = snapshot {
+        let figures = dir.join("figures");
+        std::fs::create_dir_all(&figures).map_err(|e| format!("{}: {e}", figures.display()))?;
+        std::fs::write(dir.join("COMPOSITE.md"), &md).map_err(|e| format!("{}: {e}", dir.display()))?;
+        let (from, to) = (
+            out.join(format!("{FIGURE}.png")),
+            figures.join(format!("{FIGURE}.png")),
+        );
+        std::fs::copy(&from, &to).map_err(|e| format!("{} -> {}: {e}", from.display(), to.display()))?;
+    }
+    Ok(report)
+}
+
+fn pct(x: f64) -> String {
+    format!("{:.2} %", 100.0 * x)
+}
+
+/// The generated Markdown (host-sim/COMPOSITE.md).
+pub fn markdown(r: &CompositeReport) -> String {
+    let mut s = String::new();
+    s.push_str("# Composite adaptation: measured\n\n");
+    s.push_str(
+        "Generated by `cargo run --profile ci -p host-sim -- composite --out out/composite --snapshot host-sim`; \
+         do not edit by hand. The law: φ̂̇ = Γ(Yᵀr − κY_fᵀ(Y_fφ̂ − W[τ])) (`controller_core::Composite`, \
+         README \"Composite adaptation\"), sampled at 10 kHz as the firmware runs it, no projection.\n\n",
+    );
+    s.push_str("| run | ‖φ̂ − φ‖/‖φ‖ at 10 s | 20 s | 30 s | end | below 5 % from | max after 30 s | max ‖e‖ after 10 s | RMS ‖e‖ after 10 s |\n");
+    s.push_str("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
+    for m in r.exciting.iter().chain(&r.set2) {
+        s.push_str(&format!(
+            "| `{}`: {} | {} | {} | {} | {} ({:.0} s) | {} | {} | {:.3e} m | {:.3e} m |\n",
+            m.name,
+            m.what,
+            pct(m.error_at[0]),
+            pct(m.error_at[1]),
+            pct(m.error_at[2]),
+            pct(m.error_at[3]),
+            m.t_end,
+            m.below_target_from
+                .map_or("never".into(), |t| format!("{t:.1} s")),
+            pct(m.max_error_after_target_time),
+            m.max_task_error_after_10s,
+            m.rms_task_error_after_10s,
+        ));
+    }
+    s.push_str(&format!(
+        "\nIssue 14's targets: ‖φ̂ − φ‖/‖φ‖ below 5 % within 30 s on the exciting trajectory, staying there under \
+         noise without projection: **{}**; set 2 tracking no worse than the plain law (max ‖e‖ after 10 s): **{}**.\n\n",
+        if r.exciting_target_met { "met" } else { "not met" },
+        if r.set2_tracking_no_worse { "met" } else { "not met" },
+    ));
+    s.push_str(
+        "Γ of the exciting run (`host-sim excite` writes it: the paper's Γᵢ raised to 5 s⁻¹ / (κ mean‖Y_f column i‖²) \
+         along the designed motion): ",
+    );
+    let g: Vec<String> = r.exciting_gamma.iter().map(|g| format!("{g:.3}")).collect();
+    s.push_str(&format!("[{}].\n\n", g.join(", ")));
+    s.push_str("Each parameter at the end, (φ̂ᵢ − φᵢ)/φᵢ:\n\n| run |");
+    for (n, _) in crate::identification::report::PARAMETER_NAMES {
+        s.push_str(&format!(" {n} |"));
+    }
+    s.push_str("\n| --- |");
+    s.push_str(&" ---: |".repeat(12));
+    s.push('\n');
+    for m in r.exciting.iter().chain(&r.set2) {
+        s.push_str(&format!("| `{}` |", m.name));
+        for e in m.final_relative_errors {
+            s.push_str(&format!(" {:+.1} % |", 100.0 * e));
+        }
+        s.push('\n');
+    }
+    s.push_str(&format!("\n![‖φ̂ − φ‖/‖φ‖ over time](figures/{FIGURE}.png)\n"));
+    s
+}
