@@ -1,6 +1,6 @@
 //! Composite adaptation in the closed loop (`host-sim composite`): issue 14's convergence target
 //! on the exciting trajectory with the HIL's noise and no projection, the prediction term's
-//! share in it, and that the committed host-sim/COMPOSITE.md is what the runs measure.
+//! share in it, the estimate following a 1 kg payload step, and that the committed host-sim/COMPOSITE.md is what the runs measure.
 
 use host_sim::identification::composite::{composite, markdown, TARGET_ERROR, TARGET_TIME};
 use std::path::Path;
@@ -19,6 +19,12 @@ fn composite_estimate_converges_on_the_exciting_trajectory_and_composite_md_is_c
     // The same Γ without the prediction term does not get there: the term does the work.
     assert!(plain.below_target_from.is_none(), "{plain:?}");
     assert!(plain.error_at[2] > 10.0 * c.error_at[2], "{plain:?} vs {c:?}");
+    // A 1 kg payload at 30 s: the estimate follows to the new lumps.
+    let p = &r.payload;
+    assert!(
+        p.settle_time.is_some() && p.error_after[3] < TARGET_ERROR,
+        "{p:?}"
+    );
     let committed = include_str!("../COMPOSITE.md");
     assert!(
         committed == markdown(&r),

@@ -1,11 +1,13 @@
 //! `host-sim composite`: composite adaptation against the plain law, measured. Runs the
 //! exciting trajectory (`excite-composite`, and the same with the prediction term dropped) and
 //! set 2 at 10 kHz (`composite-set2` against `paper-set2-sampled-10k`), and writes
-//! `composite.json`, `COMPOSITE.md` and the ‖φ̂ − φ‖/‖φ‖ figure.
+//! `composite.json`, `COMPOSITE.md` and the ‖φ̂ − φ‖/‖φ‖ figure; and the 1 kg payload step on
+//! the exciting trajectory (`excite-composite-payload`).
 
 use crate::plots::{save, Chart, Legend, Series, PALETTE};
 use crate::scenario::{self, Scenario};
 use crate::sim::{self, RunOptions, Sample};
+use controller_core::plant::payload::with_tip_payload;
 use controller_core::{ModelKnowledge, ParameterVector};
 use serde::Serialize;
 use std::path::Path;
@@ -38,6 +40,25 @@ pub struct RunMetrics {
     pub final_relative_errors: [f64; 12],
 }
 
+/// The payload step on the exciting trajectory (`excite-composite-payload`).
+#[derive(Debug, Clone, Serialize)]
+pub struct PayloadMetrics {
+    /// Tip mass, kg.
+    pub mass: f64,
+    /// When it is added, s.
+    pub time: f64,
+    /// ‖φ̂ − φ_new‖/‖φ_new‖ 5, 10, 20 s after the step and at the end (φ_new: the lumps with
+    /// the payload, `plant::payload::with_tip_payload`).
+    pub error_after: [f64; 4],
+    /// How long after the step ‖φ̂ − φ_new‖/‖φ_new‖ is below [`TARGET_ERROR`] for good (None:
+    /// not by the end).
+    pub settle_time: Option<f64>,
+    /// (φ̂ᵢ − φ_new,ᵢ)/φ_new,ᵢ at the end.
+    pub final_relative_errors: [f64; 12],
+    /// φ_new,ᵢ − φᵢ: what the payload changed.
+    pub change: [f64; 12],
+}
+
 /// Everything `host-sim composite` measured.
 #[derive(Debug, Clone, Serialize)]
 pub struct CompositeReport {
@@ -45,6 +66,8 @@ pub struct CompositeReport {
     pub exciting: [RunMetrics; 2],
     /// Set 2 at 10 kHz: composite, then the plain law.
     pub set2: [RunMetrics; 2],
+    /// The 1 kg payload step on the exciting trajectory.
+    pub payload: PayloadMetrics,
     /// Γ of the exciting composite run.
     pub exciting_gamma: [f64; 12],
     /// Whether the exciting composite run meets the target (below 5 % by 30 s, staying).
@@ -107,6 +130,52 @@ fn measure(s: &Scenario, what: &str) -> Result<(RunMetrics, Vec<Sample>), String
     ))
 }
 
+fn measure_payload(s: &Scenario) -> Result<PayloadMetrics, String> {
+    let step = s
+        .faults
+        .as_ref()
+        .and_then(|f| f.payload_step)
+        .ok_or_else(|| format!("{}: no payload step", s.name))?;
+    let (geometry, params) = s.plant.resolve()?;
+    let before = params.to_vector();
+    let truth = with_tip_payload(&params, geometry.link_lengths, step.mass).to_vector();
+    let r = sim::run(s, RunOptions::default())?;
+    if !matches!(r.outcome, sim::Outcome::Completed) {
+        return Err(format!("{}: {:?}", s.name, r.outcome));
+    }
+    let error = |x: &Sample| (ParameterVector::from(x.phihat) - truth).norm() / truth.norm();
+    let at = |t: f64| {
+        r.samples
+            .iter()
+            .find(|x| x.t >= t - 1e-9)
+            .or(r.samples.last())
+            .map_or(f64::NAN, error)
+    };
+    let t_end = r.samples.last().map_or(0.0, |x| x.t);
+    let last_above = r
+        .samples
+        .iter()
+        .rposition(|x| x.t <= step.time || error(x) >= TARGET_ERROR);
+    let settle_time = match last_above {
+        Some(i) if i + 1 < r.samples.len() => r.samples.get(i + 1).map(|x| x.t - step.time),
+        _ => None,
+    };
+    let final_phi = r.samples.last().map_or([f64::NAN; 12], |x| x.phihat);
+    Ok(PayloadMetrics {
+        mass: step.mass,
+        time: step.time,
+        error_after: [
+            at(step.time + 5.0),
+            at(step.time + 10.0),
+            at(step.time + 20.0),
+            at(t_end),
+        ],
+        settle_time,
+        final_relative_errors: core::array::from_fn(|i| (final_phi[i] - truth[i]) / truth[i]),
+        change: core::array::from_fn(|i| truth[i] - before[i]),
+    })
+}
+
 fn error_series(s: &Scenario, samples: &[Sample]) -> Result<Vec<(f64, f64)>, String> {
     let truth = s.plant.resolve()?.1.to_vector();
     Ok(crate::plots::decimate(samples, 2000)
@@ -140,6 +209,7 @@ pub fn composite(out: &Path, snapshot: Option<&Path>) -> Result<CompositeReport,
     let (ep, ep_s) = measure(&excite_plain, "exciting trajectory, plain law, same Γ")?;
     let (sc, sc_s) = measure(&set2, "set 2 at 10 kHz, composite (paper's Γ, κ = 1)")?;
     let (sp, sp_s) = measure(&set2_plain, "set 2 at 10 kHz, plain law (paper's Γ)")?;
+    let payload = measure_payload(&load("excite-composite-payload")?)?;
     let exciting_gamma = excite
         .controller
         .model
@@ -150,6 +220,7 @@ pub fn composite(out: &Path, snapshot: Option<&Path>) -> Result<CompositeReport,
     let report = CompositeReport {
         exciting: [ec, ep],
         set2: [sc, sp],
+        payload,
         exciting_gamma,
         exciting_target_met,
         set2_tracking_no_worse,
@@ -264,6 +335,31 @@ pub fn markdown(r: &CompositeReport) -> String {
         }
         s.push('\n');
     }
+    let p = &r.payload;
+    s.push_str(&format!(
+        "\n**Payload step** (`excite-composite-payload`: {} kg at the tip at t = {} s; β, p and a₁..a₃ change by \
+         [{}], friction does not): ‖φ̂ − φ_new‖/‖φ_new‖ {} / {} / {} 5 / 10 / 20 s after the step, {} at the end; \
+         below 5 % for good {} after the step. At the end, (φ̂ᵢ − φ_new,ᵢ)/φ_new,ᵢ:\n\n",
+        p.mass,
+        p.time,
+        p.change.iter().map(|c| format!("{c:+.3}")).collect::<Vec<_>>().join(", "),
+        pct(p.error_after[0]),
+        pct(p.error_after[1]),
+        pct(p.error_after[2]),
+        pct(p.error_after[3]),
+        p.settle_time.map_or("not by the end".into(), |t| format!("{t:.1} s")),
+    ));
+    s.push('|');
+    for (n, _) in crate::identification::report::PARAMETER_NAMES {
+        s.push_str(&format!(" {n} |"));
+    }
+    s.push_str("\n|");
+    s.push_str(&" ---: |".repeat(12));
+    s.push_str("\n|");
+    for e in p.final_relative_errors {
+        s.push_str(&format!(" {:+.1} % |", 100.0 * e));
+    }
+    s.push('\n');
     s.push_str(&format!("\n![‖φ̂ − φ‖/‖φ‖ over time](figures/{FIGURE}.png)\n"));
     s
 }
