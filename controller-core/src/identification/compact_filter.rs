@@ -26,8 +26,9 @@
 //!
 //! # Two kinds of tick
 //!
-//! Filtering the signals and evaluating the prediction term −κY_fᵀ(Y_fφ̂ − W[τ]) cost about the
-//! same, and a servo budget is set by its worst tick. So they alternate: on a *filter tick*
+//! Filtering the signals and evaluating the prediction term −κY_fᵀ(Y_fφ̂ − W[τ]) each cost a
+//! few hundred M4F instructions (the filter more: BENCHMARKS.md), and a servo budget is set by
+//! its worst tick. So they alternate: on a *filter tick*
 //! (even tick count) the signals take one step of period 2T and Y_f, W[τ] of that tick are
 //! kept ([`CompactFilter::latest`]); on the *prediction tick* after it the term is evaluated on
 //! them with twice the weight (it acts for two periods). W[τ] moves every tick (the exact zero-
