@@ -57,6 +57,15 @@ fn trajectory() -> impl Strategy<Value = TrajectorySpec> {
             }
         }),
         (a2(), f()).prop_map(|(target, duration)| TrajectorySpec::MoveTo { target, duration }),
+        // One flat vector (a nested strategy of 25 values overflows the test thread's stack).
+        proptest::collection::vec(f(), 25).prop_map(|v| TrajectorySpec::Fourier {
+            center: [v[0], v[1]],
+            base_frequency: v[2],
+            sine: core::array::from_fn(|n| [v[3 + 2 * n], v[4 + 2 * n]]),
+            cosine: core::array::from_fn(|n| [v[13 + 2 * n], v[14 + 2 * n]]),
+            ramp_rate: v[23],
+            lead_in: v[24],
+        }),
     ]
 }
 
@@ -404,12 +413,44 @@ fn the_largest_messages_fit_with_room() {
             upper: [1.0; 3],
         }),
         Request::Telemetry { decimation: u32::MAX },
+        Request::SetTrajectory(TrajectorySpec::Fourier {
+            center: [f32::MAX; 2],
+            base_frequency: f32::MAX,
+            sine: [[f32::MAX; 2]; HARMONICS],
+            cosine: [[f32::MAX; 2]; HARMONICS],
+            ramp_rate: f32::MAX,
+            lead_in: f32::MAX,
+        }),
     ];
     for m in worst_request {
         let (_, body) = wire::<_, MAX_REQUEST_BODY>(u16::MAX, &m, MAX_REQUEST_FRAME);
         eprintln!("{m:?}: {} bytes decoded", body.len());
-        assert!(body.len() <= 55);
+        // frame.rs says the largest request needs 108 bytes.
+        assert!(body.len() <= 108);
     }
+    let largest_settings = Uplink::Reply(Response::Settings(Settings {
+        gains: GainSettings {
+            alpha: [1.0; 2],
+            k_r: [1.0; 3],
+            k_s: 1.0,
+        },
+        torque_limit: [1.0; 3],
+        subtask: SubTaskSpec::JointLimitBand {
+            lower: [1.0; 3],
+            upper: [1.0; 3],
+        },
+        trajectory: TrajectorySpec::Fourier {
+            center: [1.0; 2],
+            base_frequency: 1.0,
+            sine: [[1.0; 2]; HARMONICS],
+            cosine: [[1.0; 2]; HARMONICS],
+            ramp_rate: 1.0,
+            lead_in: 1.0,
+        },
+    }));
+    let (_, body) = wire::<_, MAX_UPLINK_BODY>(u16::MAX, &largest_settings, MAX_UPLINK_FRAME);
+    eprintln!("largest settings reply: {} bytes decoded", body.len());
+    assert!(body.len() <= MAX_UPLINK_BODY);
     let status = Status {
         state: ServoState::Faulted,
         fault: Some(FaultReport {
@@ -487,6 +528,46 @@ fn the_command_numbers_are_the_documented_ones() {
     assert_eq!(numbered.len(), usize::from(REQUEST_KINDS));
     for (m, k) in numbered {
         let mut buf = [0u8; 64];
+        assert_eq!(postcard::to_slice(&m, &mut buf).unwrap()[0], k, "{m:?}");
+    }
+}
+
+/// PROTOCOL.md's trajectory kinds, and the saved images: the Fourier series came last, so a
+/// circle or a move keeps the number older firmware and older flash images use.
+#[test]
+fn the_trajectory_numbers_are_the_documented_ones() {
+    let numbered = [
+        (
+            TrajectorySpec::Circle {
+                center: [0.0; 2],
+                radius: 0.0,
+                angular_rate: 0.0,
+                ramp_rate: 1.0,
+                lead_in: 0.0,
+            },
+            0u8,
+        ),
+        (
+            TrajectorySpec::MoveTo {
+                target: [0.0; 2],
+                duration: 1.0,
+            },
+            1,
+        ),
+        (
+            TrajectorySpec::Fourier {
+                center: [0.0; 2],
+                base_frequency: 1.0,
+                sine: [[0.0; 2]; HARMONICS],
+                cosine: [[0.0; 2]; HARMONICS],
+                ramp_rate: 1.0,
+                lead_in: 0.0,
+            },
+            2,
+        ),
+    ];
+    for (m, k) in numbered {
+        let mut buf = [0u8; 128];
         assert_eq!(postcard::to_slice(&m, &mut buf).unwrap()[0], k, "{m:?}");
     }
 }

@@ -245,3 +245,65 @@ fn random_bytes_are_refused_and_a_save_recovers_the_region() {
     s.save(&image(5)).unwrap();
     assert_eq!(s.load().map(|i| bits(&i)), Ok(bits(&image(5))));
 }
+
+/// The largest settings (a Fourier trajectory and a joint-limit band) fit the image and
+/// survive a save and a load bit for bit.
+#[test]
+fn an_image_with_a_fourier_trajectory_saves_and_loads() {
+    let mut i = image(5);
+    i.settings.subtask = SubTaskSpec::JointLimitBand {
+        lower: [-1.0, 0.1, 0.2],
+        upper: [1.0, 2.0, 2.1],
+    };
+    i.settings.trajectory = TrajectorySpec::Fourier {
+        center: [0.54, 0.5],
+        base_frequency: 0.628,
+        sine: [
+            [0.01, -0.25],
+            [0.07, 0.04],
+            [-0.02, 0.08],
+            [0.04, 0.001],
+            [-0.0002, 0.03],
+        ],
+        cosine: [
+            [0.015, 0.21],
+            [-0.11, 0.10],
+            [0.04, -0.09],
+            [-0.03, 0.07],
+            [-0.10, -0.04],
+        ],
+        ramp_rate: 1.0,
+        lead_in: 2.0,
+    };
+    let mut out = [0u8; MAX_IMAGE];
+    let n = i.encode(ARM, &mut out).unwrap();
+    eprintln!("image with a Fourier trajectory and a band: {n} bytes (buffer {MAX_IMAGE})");
+    assert_eq!(Image::decode(&out[..n], ARM).map(|b| bits(&b)), Ok(bits(&i)));
+    let mut s = store(2);
+    s.save(&image(1)).unwrap();
+    s.save(&i).unwrap();
+    assert_eq!(s.load().map(|b| bits(&b)), Ok(bits(&i)));
+}
+
+/// An image as format version 1 wrote it before the Fourier trajectory was added (image(1):
+/// a circle and a joint target) still loads: the new variant came last, so the circle's
+/// postcard number and the layout did not move.
+#[test]
+fn an_image_saved_before_the_fourier_trajectory_still_loads() {
+    // Header, φ̂, then the settings from byte 60: gains, torque limits, `00 02 …` the joint
+    // target, `00 …` the circle (variant 0), then the CRC.
+    const SAVED: &str = concat!(
+        "4153433101008300eeffc000b179b7a1d8bc9b706cde0d1836ef462c9b776336cdbb713be6ddf83df36ebc3e",
+        "79371e3fb179b7a1d8bc9b706cde0d1800003041000020410000a041f4fd9f410000a0410000a0400000b442",
+        "0000b442e1fab3420002c520803f000000003f0000003fcdcccc3d0000803f9a99993e00000040f285b2a4",
+    );
+    let bytes: Vec<u8> = (0..SAVED.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&SAVED[i..i + 2], 16).unwrap())
+        .collect();
+    let mut out = [0u8; MAX_IMAGE];
+    let n = image(1).encode(ARM, &mut out).unwrap();
+    let hex: String = out[..n].iter().map(|b| format!("{b:02x}")).collect();
+    assert_eq!(hex, SAVED, "this build writes image(1) as");
+    assert_eq!(Image::decode(&bytes, ARM).map(|i| bits(&i)), Ok(bits(&image(1))));
+}

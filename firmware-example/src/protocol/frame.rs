@@ -8,8 +8,9 @@ use serde::{Deserialize, Serialize};
 pub const HEADER_LEN: usize = 2;
 /// Bytes of the CRC.
 pub const CRC_LEN: usize = 4;
-/// Largest decoded request frame (header, message, CRC); the largest request needs 55.
-pub const MAX_REQUEST_BODY: usize = 64;
+/// Largest decoded request frame (header, message, CRC); the largest request, a Fourier
+/// trajectory, needs 108.
+pub const MAX_REQUEST_BODY: usize = 128;
 /// Largest decoded uplink frame.
 pub const MAX_UPLINK_BODY: usize = 256;
 /// Largest request on the wire, delimiter excluded: a longer run of bytes is dropped as

@@ -275,7 +275,7 @@ fn target_step(from: &SubTaskSpec, to: &SubTaskSpec) -> Option<f32> {
 /// Where a path begins (after its blend).
 fn path_start(spec: &TrajectorySpec) -> Vector2<f32> {
     let p = match *spec {
-        TrajectorySpec::Circle { center, .. } => center,
+        TrajectorySpec::Circle { center, .. } | TrajectorySpec::Fourier { center, .. } => center,
         TrajectorySpec::MoveTo { target, .. } => target,
     };
     Vector2::new(p[0], p[1])

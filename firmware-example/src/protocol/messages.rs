@@ -5,6 +5,7 @@
 //! rad, lengths in m, times in s, torques in N·m, step times in counts of the board's
 //! cycle counter ([`Status::counter_hz`] converts).
 
+pub use controller_core::identification::excitation::HARMONICS;
 use core::fmt;
 use heapless::String;
 use serde::{Deserialize, Serialize};
@@ -76,6 +77,23 @@ pub enum TrajectorySpec {
         target: [f32; 2],
         /// s (> 0).
         duration: f32,
+    },
+    /// Blend to `center` in `lead_in` s, then the exciting series of `host-sim excite`
+    /// (controller-core's `FourierTrajectory`, its `[trajectory.fourier]` table):
+    /// x_d = c + (1 − e^(−k t³)) Σₙ (aₙ sin nω_f t + bₙ cos nω_f t), n = 1..=5.
+    Fourier {
+        /// c, m: where the series starts and its mean.
+        center: [f32; 2],
+        /// ω_f, rad/s (> 0; period 2π/ω_f).
+        base_frequency: f32,
+        /// aₙ, (X, Z) amplitudes of sin nω_f t, m.
+        sine: [[f32; 2]; HARMONICS],
+        /// bₙ, (X, Z) amplitudes of cos nω_f t, m.
+        cosine: [[f32; 2]; HARMONICS],
+        /// k of the ramp, s⁻³ (> 0).
+        ramp_rate: f32,
+        /// Duration of the blend to the centre, s (0: start at once, if x_d is near c).
+        lead_in: f32,
     },
 }
 

@@ -1,8 +1,10 @@
 //! The commanded trajectory: a C² blend from the x_d, ẋ_d, ẍ_d in force to the start of a
-//! path, then the path (the paper's circle, or a point held). Built and checked in the
+//! path, then the path (the paper's circle, an exciting Fourier series, or a point held).
+//! Built and checked in the
 //! command task; the servo tick only samples it.
 
 use super::messages::{Reason, Refusal, TrajectorySpec};
+use controller_core::identification::excitation::FourierTrajectory;
 use controller_core::{ArmGeometry, Circle, DesiredSample, Recurrence, Trajectory};
 use nalgebra::Vector2;
 
@@ -15,6 +17,15 @@ const RAMP_ACCELERATION_BOUND: f32 = 2.1525;
 const BLEND_CHECKS: u32 = 128;
 /// Doublings of the duration tried when a blend is too fast, to say how long it must be.
 const DURATION_SEARCH: u32 = 24;
+/// Points per period at which a Fourier series is checked (≈ 100 per period of its fifth
+/// harmonic).
+pub const SERIES_CHECKS: u32 = 512;
+/// Longest ramp of a Fourier series, in periods: the series is checked point by point over
+/// its ramp and one period, so a slower ramp is refused rather than checked for minutes.
+pub const MAX_RAMP_PERIODS: f32 = 4.0;
+/// Steps of 10 % down from the first guess tried when a series is too fast, to say which
+/// ω_f fits.
+const FREQUENCY_SEARCH: u32 = 24;
 
 /// x(s), s = t/T ∈ [0, 1], a quintic per axis with x(0) = p₀, ẋ(0) = v₀, ẍ(0) = a₀ and
 /// x(1) = p₁, ẋ(1) = ẍ(1) = 0: the blend is C² at both ends.
@@ -86,6 +97,8 @@ impl Trajectory<f32> for Blend {
 pub enum Path {
     /// The paper's circle, on its own clock.
     Circle(Circle<f32>),
+    /// An exciting Fourier series (`host-sim excite`), on its own clock.
+    Fourier(FourierTrajectory<f32>),
     /// A point held still.
     Hold([f32; 2]),
 }
@@ -94,6 +107,7 @@ impl Trajectory<f32> for Path {
     fn sample(&self, t: f32) -> DesiredSample<f32> {
         match self {
             Path::Circle(c) => c.sample(t),
+            Path::Fourier(f) => f.sample(t),
             Path::Hold(p) => DesiredSample::hold(Vector2::new(p[0], p[1])),
         }
     }
@@ -101,6 +115,7 @@ impl Trajectory<f32> for Path {
     fn recurrence(&self) -> Recurrence {
         match self {
             Path::Circle(c) => c.recurrence(),
+            Path::Fourier(f) => f.recurrence(),
             Path::Hold(_) => Recurrence::Constant { from: 0.0 },
         }
     }
@@ -295,6 +310,134 @@ fn checked_blend(
     Ok(blend)
 }
 
+/// What a Fourier series does over its ramp and one period after it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct SeriesFit {
+    /// Every checked point in the annulus, with the slack between points.
+    reachable: bool,
+    /// Largest sampled ‖ẋ_d‖, m/s.
+    speed: f32,
+    /// Largest sampled ‖ẍ_d‖, m/s².
+    acceleration: f32,
+}
+
+/// Samples `series` every 1/[`SERIES_CHECKS`] period from t = 0 to the end of its ramp
+/// (where it starts repeating, its `recurrence()`) and one period further: every point the
+/// loop will ever be asked to follow, up to the tip's motion between two checks, which the
+/// reach test allows for as [`blend_fits`] does.
+fn series_fits(series: &FourierTrajectory<f32>, ramp_end: f32, limits: &PlanLimits) -> SeriesFit {
+    let step = core::f32::consts::TAU / series.base_frequency / SERIES_CHECKS as f32;
+    let count = libm::ceilf(ramp_end / step) as u32 + SERIES_CHECKS;
+    let mut fit = SeriesFit {
+        reachable: true,
+        speed: 0.0,
+        acceleration: 0.0,
+    };
+    let mut nearest = f32::INFINITY;
+    let mut farthest = 0.0f32;
+    for i in 0..=count {
+        let s = series.sample(step * i as f32);
+        let d = s.position.norm();
+        nearest = nearest.min(d);
+        farthest = farthest.max(d);
+        fit.speed = fit.speed.max(s.velocity.norm());
+        fit.acceleration = fit.acceleration.max(s.acceleration.norm());
+    }
+    let slack = 1.25 * 0.5 * fit.speed * step;
+    fit.reachable = nearest >= limits.reach[0] + slack && farthest <= limits.reach[1] - slack;
+    fit
+}
+
+/// The series of a [`TrajectorySpec::Fourier`], checked: finite, ω_f > 0, k > 0, a ramp of at
+/// most [`MAX_RAMP_PERIODS`] periods, and every sampled point of the ramp and of one period
+/// reachable and within the speed and acceleration limits (a series too fast is refused
+/// naming the ω_f that fits).
+fn checked_series(
+    series: FourierTrajectory<f32>,
+    limits: &PlanLimits,
+) -> Result<FourierTrajectory<f32>, Refusal> {
+    let FourierTrajectory {
+        center,
+        base_frequency,
+        sine,
+        cosine,
+        ramp_rate,
+    } = series;
+    if !finite2(center) {
+        return Err(refuse("trajectory.center", Reason::NotFinite));
+    }
+    if !(base_frequency.is_finite() && base_frequency > 0.0) {
+        return Err(refuse("trajectory.base_frequency", Reason::NotPositive));
+    }
+    if !sine.iter().all(|a| finite2(*a)) {
+        return Err(refuse("trajectory.sine", Reason::NotFinite));
+    }
+    if !cosine.iter().all(|b| finite2(*b)) {
+        return Err(refuse("trajectory.cosine", Reason::NotFinite));
+    }
+    if !(ramp_rate.is_finite() && ramp_rate > 0.0) {
+        return Err(refuse("trajectory.ramp_rate", Reason::NotPositive));
+    }
+    let out_of_reach = Reason::OutOfRange {
+        min: limits.reach[0],
+        max: limits.reach[1],
+    };
+    if !limits.reachable(&Vector2::new(center[0], center[1])) {
+        return Err(refuse("trajectory.center", out_of_reach));
+    }
+    let period = core::f32::consts::TAU / base_frequency;
+    let ramp_end = |s: &FourierTrajectory<f32>| match s.recurrence() {
+        Recurrence::Periodic { from, .. } | Recurrence::Constant { from } => from as f32,
+        Recurrence::Never => f32::INFINITY,
+    };
+    let longest = MAX_RAMP_PERIODS * period;
+    let ramp = ramp_end(&series);
+    if ramp > longest {
+        // The ramp ends where k t³ reaches a constant: its length goes as k^(−1/3).
+        let ratio = ramp / longest;
+        let slowest = ramp_rate * ratio * ratio * ratio;
+        return Err(refuse(
+            "trajectory.ramp_rate",
+            Reason::OutOfRange {
+                min: slowest,
+                max: f32::INFINITY,
+            },
+        ));
+    }
+    let fit = series_fits(&series, ramp, limits);
+    if !fit.reachable {
+        return Err(refuse("trajectory.sine", out_of_reach));
+    }
+    let gentle = |f: &SeriesFit| f.speed <= limits.max_speed && f.acceleration <= limits.max_acceleration;
+    if !gentle(&fit) {
+        // ẋ_d grows about as ω_f and ẍ_d as ω_f² (not exactly: the ramp's terms do not):
+        // start from that guess and step down 10 % until the series fits.
+        let guess = (limits.max_speed / fit.speed)
+            .min(libm::sqrtf(limits.max_acceleration / fit.acceleration))
+            .min(1.0);
+        let mut slower = base_frequency * guess;
+        for _ in 0..FREQUENCY_SEARCH {
+            let s = FourierTrajectory {
+                base_frequency: slower,
+                ..series
+            };
+            let f = series_fits(&s, ramp_end(&s), limits);
+            if ramp_end(&s) <= MAX_RAMP_PERIODS * core::f32::consts::TAU / slower && gentle(&f) {
+                break;
+            }
+            slower *= 0.9;
+        }
+        return Err(refuse(
+            "trajectory.base_frequency",
+            Reason::OutOfRange {
+                min: 0.0,
+                max: slower,
+            },
+        ));
+    }
+    Ok(series)
+}
+
 /// Builds the plan for `spec` starting from the desired sample in force `from`, or refuses
 /// it naming the field: every point reachable, ‖ẋ_d‖ and ‖ẍ_d‖ within the limits, and x_d
 /// continuous (a zero lead-in only within `max_jump`).
@@ -394,6 +537,43 @@ pub fn plan(spec: &TrajectorySpec, from: &DesiredSample<f32>, limits: &PlanLimit
                 skip: 0.0,
             })
         }
+        TrajectorySpec::Fourier {
+            center,
+            base_frequency,
+            sine,
+            cosine,
+            ramp_rate,
+            lead_in,
+        } => {
+            let series = checked_series(
+                FourierTrajectory {
+                    center,
+                    base_frequency,
+                    sine,
+                    cosine,
+                    ramp_rate,
+                },
+                limits,
+            )?;
+            if !(lead_in.is_finite() && lead_in >= 0.0) {
+                return Err(refuse("trajectory.lead_in", Reason::Negative));
+            }
+            // The series starts at c at rest (its ramp has g = ġ = g̈ = 0 at t = 0), where the
+            // blend ends: x_d stays C².
+            let path = Path::Fourier(series);
+            if lead_in == 0.0 {
+                if (Vector2::new(center[0], center[1]) - from.position).norm() > limits.max_jump {
+                    return Err(refuse("trajectory.lead_in", Reason::NotPositive));
+                }
+                return Ok(Plan::path(path));
+            }
+            let blend = checked_blend(from, center, lead_in, "trajectory.lead_in", limits)?;
+            Ok(Plan {
+                blend: Some(blend),
+                path,
+                skip: 0.0,
+            })
+        }
         TrajectorySpec::MoveTo { target, duration } => {
             if !finite2(target) {
                 return Err(refuse("trajectory.target", Reason::NotFinite));
@@ -423,6 +603,7 @@ pub fn plan(spec: &TrajectorySpec, from: &DesiredSample<f32>, limits: &PlanLimit
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::protocol::messages::HARMONICS;
 
     /// A plan sampled at t and at t + k·period agrees to f32 rounding, blend or not, late or
     /// not; and during the blend the plan does not claim to repeat.
@@ -466,5 +647,218 @@ mod tests {
         assert_eq!(hold.recurrence(), Recurrence::Constant { from: 1.0 });
         assert!((hold.sample(1.0).position - hold.sample(1e6).position).norm() < 1e-6);
         assert!((hold.sample(0.2).position - hold.sample(1.0).position).norm() > 1e-3);
+    }
+
+    /// `host-sim/scenarios/excite.toml`'s `[trajectory.fourier]` (seed 1), copied as written
+    /// there and rounded to f32 as the TOML reader does.
+    fn excite(lead_in: f32) -> TrajectorySpec {
+        const CENTER: [f64; 2] = [0.5436686560987373, 0.5021674670756061];
+        const SINE: [[f64; 2]; HARMONICS] = [
+            [0.00018913804572257245, -0.2564715331309502],
+            [0.07917232791729148, 0.045642906240026815],
+            [-0.02358583791185169, 0.08687357159634981],
+            [0.04178909022736494, 0.001170662253668087],
+            [-0.00025480622755824064, 0.03468010809929007],
+        ];
+        const COSINE: [[f64; 2]; HARMONICS] = [
+            [0.01522273069092676, 0.21823428598129632],
+            [-0.11971098573159596, 0.10186475392794984],
+            [0.0423805639019343, -0.09336507304597737],
+            [-0.03480122622433554, 0.07188066916462785],
+            [-0.10378341342493619, -0.04270046528470878],
+        ];
+        let f32s = |a: [f64; 2]| a.map(|v| v as f32);
+        TrajectorySpec::Fourier {
+            center: f32s(CENTER),
+            base_frequency: 0.6283185307179586f64 as f32,
+            sine: SINE.map(f32s),
+            cosine: COSINE.map(f32s),
+            ramp_rate: 1.0,
+            lead_in,
+        }
+    }
+
+    fn series_of(spec: &TrajectorySpec) -> FourierTrajectory<f32> {
+        let TrajectorySpec::Fourier {
+            center,
+            base_frequency,
+            sine,
+            cosine,
+            ramp_rate,
+            ..
+        } = *spec
+        else {
+            panic!("{spec:?} is not a series");
+        };
+        FourierTrajectory {
+            center,
+            base_frequency,
+            sine,
+            cosine,
+            ramp_rate,
+        }
+    }
+
+    /// The example rig's limits (`HandlerConfig::example`) on the example arm.
+    fn limits() -> PlanLimits {
+        let geometry = ArmGeometry {
+            link_lengths: [0.4, 0.36, 0.3],
+            gravity: 9.81,
+        };
+        PlanLimits::new(&geometry, 0.02, 1.0, 10.0, 0.05)
+    }
+
+    fn refused_field(spec: &TrajectorySpec, from: &DesiredSample<f32>) -> (String, Reason) {
+        match plan(spec, from, &limits()) {
+            Ok(p) => panic!("{spec:?} planned: {p:?}"),
+            Err(r) => (r.field.as_str().into(), r.reason),
+        }
+    }
+
+    /// The committed exciting trajectory is accepted from a tip at rest elsewhere, and after
+    /// the 2 s blend the plan is the series itself, sample for sample, on and on (t up to
+    /// 10⁴ s through the plan's recurrence, as the loop's clock folds it).
+    #[test]
+    fn the_excite_scenario_plans_and_is_the_series_after_the_blend() {
+        let spec = excite(2.0);
+        let series = series_of(&spec);
+        let from = DesiredSample::hold(Vector2::new(0.6, 0.3));
+        let plan = plan(&spec, &from, &limits()).expect("excite.toml plans");
+        assert_eq!(plan.blend().map(Blend::duration), Some(2.0));
+        assert_eq!(plan.path_after_blend(), &Path::Fourier(series));
+        for t in [2.0f32, 2.001, 2.5, 7.3, 11.07, 20.0, 59.9] {
+            let (a, b) = (plan.sample(t), series.sample(t - 2.0));
+            assert_eq!(
+                (a.position, a.velocity, a.acceleration),
+                (b.position, b.velocity, b.acceleration),
+                "t = {t}"
+            );
+        }
+        let Recurrence::Periodic { from: start, period } = plan.recurrence() else {
+            panic!("the series repeats");
+        };
+        let Recurrence::Periodic { from: ramp_end, .. } = series.recurrence() else {
+            panic!("the series repeats");
+        };
+        assert_eq!(start, 2.0 + ramp_end);
+        assert!((period - 10.0).abs() < 1e-6, "{period}");
+        for t in [0.0, 1.3, 6.1] {
+            let t = start + t;
+            let a = plan.sample(t as f32).position;
+            let b = plan.sample((t + 3.0 * period) as f32).position;
+            assert!((a - b).norm() < 1e-5, "{t}: {a} vs {b}");
+        }
+    }
+
+    /// x_d, ẋ_d and ẍ_d meet at the blend's end: both sides are at c at rest, so 1 ms either
+    /// side the position differs by ≈ jerk·ε³/6 and the velocity by ≈ jerk·ε²/2.
+    #[test]
+    fn x_d_is_continuous_across_the_blend_end() {
+        let from = DesiredSample {
+            position: Vector2::new(0.6, 0.3),
+            velocity: Vector2::new(0.1, -0.05),
+            acceleration: Vector2::new(0.2, 0.0),
+        };
+        let plan = plan(&excite(2.0), &from, &limits()).expect("plans");
+        let eps = 1e-3;
+        let (before, after) = (plan.sample(2.0 - eps), plan.sample(2.0 + eps));
+        let centre = Vector2::new(0.543_668_7, 0.502_167_5);
+        assert!((before.position - centre).norm() < 1e-6, "{}", before.position);
+        assert!((after.position - before.position).norm() < 1e-6);
+        assert!((after.velocity - before.velocity).norm() < 1e-4);
+        assert!((after.acceleration - before.acceleration).norm() < 0.05);
+        // And at its start the blend leaves the x_d, ẋ_d, ẍ_d in force.
+        let start = plan.sample(0.0);
+        assert!((start.position - from.position).norm() < 1e-6);
+        assert!((start.velocity - from.velocity).norm() < 1e-5);
+        assert!((start.acceleration - from.acceleration).norm() < 1e-4);
+    }
+
+    /// A bad series is refused naming its field: not finite, ω_f ≤ 0, k ≤ 0, a point out of
+    /// reach, too fast (naming an ω_f that fits), a ramp too slow (naming a k that fits).
+    #[test]
+    fn a_bad_series_is_refused_by_field() {
+        let from = DesiredSample::hold(Vector2::new(0.6, 0.3));
+        let with = |f: &dyn Fn(&mut FourierTrajectory<f32>)| {
+            let mut s = series_of(&excite(2.0));
+            f(&mut s);
+            TrajectorySpec::Fourier {
+                center: s.center,
+                base_frequency: s.base_frequency,
+                sine: s.sine,
+                cosine: s.cosine,
+                ramp_rate: s.ramp_rate,
+                lead_in: 2.0,
+            }
+        };
+        let field = |f: &dyn Fn(&mut FourierTrajectory<f32>)| refused_field(&with(f), &from);
+        assert_eq!(
+            field(&|s| s.center[1] = f32::NAN),
+            ("trajectory.center".into(), Reason::NotFinite)
+        );
+        assert_eq!(
+            field(&|s| s.sine[3][0] = f32::NAN),
+            ("trajectory.sine".into(), Reason::NotFinite)
+        );
+        assert_eq!(
+            field(&|s| s.cosine[0][1] = f32::INFINITY),
+            ("trajectory.cosine".into(), Reason::NotFinite)
+        );
+        for w in [0.0, -0.6, f32::NAN] {
+            assert_eq!(
+                field(&|s| s.base_frequency = w),
+                ("trajectory.base_frequency".into(), Reason::NotPositive)
+            );
+        }
+        assert_eq!(
+            field(&|s| s.ramp_rate = 0.0),
+            ("trajectory.ramp_rate".into(), Reason::NotPositive)
+        );
+        let reach = Reason::OutOfRange {
+            min: limits().reach[0],
+            max: limits().reach[1],
+        };
+        assert_eq!(
+            field(&|s| s.center = [1.2, 0.0]),
+            ("trajectory.center".into(), reach)
+        );
+        // The centre is reachable (0.93 m) but the series swings past 1.04 m.
+        assert_eq!(
+            field(&|s| s.center = [0.8, 0.48]),
+            ("trajectory.sine".into(), reach)
+        );
+        assert_eq!(
+            refused_field(&excite(-1.0), &from),
+            ("trajectory.lead_in".into(), Reason::Negative)
+        );
+        // Three times as fast: ‖ẋ_d‖ > 1 m/s. The ω_f named fits.
+        let (name, reason) = field(&|s| s.base_frequency *= 3.0);
+        assert_eq!(name, "trajectory.base_frequency");
+        let Reason::OutOfRange { min: 0.0, max } = reason else {
+            panic!("{reason:?}");
+        };
+        assert!(max > 0.628 && max < 3.0 * 0.628, "{max}");
+        assert!(plan(&with(&|s| s.base_frequency = max), &from, &limits()).is_ok());
+        // A ramp of more than four periods: the k named is the slowest accepted.
+        let (name, reason) = field(&|s| s.ramp_rate = 1e-3);
+        assert_eq!(name, "trajectory.ramp_rate");
+        let Reason::OutOfRange { min, max } = reason else {
+            panic!("{reason:?}");
+        };
+        assert_eq!(max, f32::INFINITY);
+        assert!(
+            plan(&with(&|s| s.ramp_rate = min * 1.001), &from, &limits()).is_ok(),
+            "{min}"
+        );
+        // No lead-in from 15 cm away is a jump.
+        assert_eq!(
+            refused_field(&excite(0.0), &from),
+            ("trajectory.lead_in".into(), Reason::NotPositive)
+        );
+        let at_centre = DesiredSample::hold(Vector2::new(0.543_668_7, 0.502_167_5));
+        assert_eq!(
+            plan(&excite(0.0), &at_centre, &limits()).map(|p| p.blend().is_none()),
+            Ok(true)
+        );
     }
 }

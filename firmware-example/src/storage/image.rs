@@ -22,8 +22,11 @@ pub const MAGIC: [u8; 4] = *b"ASC1";
 pub const FORMAT_VERSION: u16 = 1;
 /// Bytes before the settings.
 const HEADER_LEN: usize = 60;
-/// The largest settings encoding (86 bytes) with room to spare.
-const MAX_SETTINGS: usize = 100;
+/// The largest settings encoding (162 bytes, with a Fourier trajectory and a joint-limit
+/// band) with room to spare. Only the buffer grows with it: the layout above, and so the
+/// images saved before the Fourier trajectory existed, are unchanged (its variant is the
+/// last, so the others keep their postcard numbers).
+pub const MAX_SETTINGS: usize = 180;
 /// The largest image.
 pub const MAX_IMAGE: usize = HEADER_LEN + MAX_SETTINGS + 4;
 
