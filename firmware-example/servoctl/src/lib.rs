@@ -10,9 +10,11 @@
 //! | [`record`] | telemetry → CSV with host-sim's columns |
 //! | [`view`] | the status as text |
 //! | [`emulator`] | the firmware's handler and `ServoLoop` on the simulated rig, served over TCP |
+//! | [`excite`] | a scenario's `[trajectory.fourier]` (`host-sim excite`) as the board's trajectory |
 
 pub mod client;
 pub mod emulator;
+pub mod excite;
 pub mod record;
 pub mod transport;
 pub mod view;

@@ -7,7 +7,7 @@ use firmware_example::protocol::messages::{
 };
 use servoctl::client::{Client, ClientError};
 use servoctl::record::CsvRecorder;
-use servoctl::{emulator, transport, view};
+use servoctl::{emulator, excite, transport, view};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -73,6 +73,16 @@ enum Command {
         #[arg(long, default_value_t = 0.3)]
         ramp: f32,
         /// Blend to the centre, s.
+        #[arg(long, default_value_t = 2.0)]
+        lead_in: f32,
+    },
+    /// Blend to the start of a scenario's exciting trajectory (`[trajectory.fourier]`, from
+    /// `host-sim excite`), then follow it (for identification: record it with `record`).
+    Excite {
+        /// The scenario file, e.g. host-sim/scenarios/excite.toml.
+        #[arg(long)]
+        file: std::path::PathBuf,
+        /// Blend to the series' start, s.
         #[arg(long, default_value_t = 2.0)]
         lead_in: f32,
     },
@@ -307,6 +317,12 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             ramp_rate: ramp,
             lead_in,
         }))?),
+        Command::Excite { file, lead_in } => {
+            let text = std::fs::read_to_string(&file).map_err(|e| format!("{}: {e}", file.display()))?;
+            let spec = excite::fourier_from_scenario(&text, lead_in)
+                .map_err(|e| format!("{}: {e}", file.display()))?;
+            done(c.command(&Request::SetTrajectory(spec))?)
+        }
         Command::Move { to, duration } => {
             done(c.command(&Request::SetTrajectory(TrajectorySpec::MoveTo {
                 target: to,
