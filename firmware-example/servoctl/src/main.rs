@@ -99,7 +99,8 @@ enum Command {
     Subtask {
         /// joint | orientation | band.
         kind: String,
-        /// The values (see above).
+        /// The values (see above); negative ones need no `--`.
+        #[arg(allow_hyphen_values = true)]
         values: Vec<String>,
     },
     /// Gains; those not given keep their values.

@@ -4,7 +4,9 @@
 //! What a board cannot know is written as `NaN`: `V` and `V1` need the true parameters φ
 //! and `r1..3` the controller's internal r. `theta*`, `dtheta*` and `theta_meas*`,
 //! `dtheta_meas*` are both the measured state (a simulation logs its true state in the
-//! first). `t` is the time since the first recorded sample (servo ticks × T_s); `x, z` come
+//! first). `t` is the time since the first recorded sample (servo ticks × T_s, with T_s the
+//! decimal the f32 stands for, 1e-4 and not 9.99999975e-5, so that the 9-digit times stay evenly
+//! spaced as `host-sim identify` requires); `x, z` come
 //! from θ through the board's link lengths, and `xd, zd` = x + e.
 
 use controller_core::model::kinematics::Kinematics;
@@ -68,7 +70,11 @@ impl<W: Write> CsvRecorder<W> {
                 link_lengths: link_lengths.map(f64::from),
                 gravity: 0.0,
             },
-            sample_period: f64::from(sample_period),
+            // The shortest decimal that reads back as this f32 (1e-4 for 10 kHz).
+            sample_period: sample_period
+                .to_string()
+                .parse()
+                .unwrap_or(f64::from(sample_period)),
             first_tick: None,
             rows: 0,
         })

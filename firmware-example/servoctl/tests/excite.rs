@@ -1,7 +1,8 @@
 //! `servoctl excite` against the emulated board: the committed exciting trajectory
 //! (host-sim/scenarios/excite.toml) is read from its scenario file, the board accepts it
 //! while armed, and the telemetry's x_d (x from θ plus e) is the series itself after the
-//! blend, with the tip tracking it (φ̂(0) = 0, as the board boots).
+//! blend, with the tip tracking it (φ̂(0) = 0, as the board boots); and the recording of it is
+//! a log `host-sim identify` reads.
 
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
@@ -12,6 +13,7 @@ use nalgebra::{Vector2, Vector3};
 use servoctl::client::Client;
 use servoctl::emulator::Emulator;
 use servoctl::excite::{fourier_from_scenario, series};
+use servoctl::record::CsvRecorder;
 use servoctl::transport;
 use std::time::Duration;
 
@@ -77,6 +79,17 @@ fn the_board_follows_the_excite_scenario() {
     }
     c.command(&Request::Telemetry { decimation: 0 })
         .expect("telemetry off");
+    // What `servoctl record` writes from these frames is a log `host-sim identify` reads
+    // (evenly sampled to its tolerance, measured columns present).
+    let mut recorder = CsvRecorder::new(Vec::new(), status.link_lengths, status.sample_period).expect("csv");
+    for t in &frames {
+        recorder.write(t).expect("row");
+    }
+    let csv = String::from_utf8(recorder.finish().expect("csv")).expect("utf-8");
+    let log = host_sim::identification::log::parse(&csv, "recording").expect("host-sim reads the recording");
+    assert_eq!(log.t.len(), frames.len());
+    assert_eq!(log.state, host_sim::identification::log::StateColumns::Measured);
+    assert!((log.period - 1e-3).abs() < 1e-12, "{}", log.period);
     assert!(frames.len() > 15_000, "{} frames", frames.len());
     let mut worst_desired = 0.0f32;
     let mut worst_error = 0.0f32;
