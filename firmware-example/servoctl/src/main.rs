@@ -7,7 +7,7 @@ use firmware_example::protocol::messages::{
 };
 use servoctl::client::{Client, ClientError};
 use servoctl::record::CsvRecorder;
-use servoctl::{emulator, transport, view};
+use servoctl::{emulator, excite, transport, view};
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
@@ -76,6 +76,16 @@ enum Command {
         #[arg(long, default_value_t = 2.0)]
         lead_in: f32,
     },
+    /// Blend to the start of a scenario's exciting trajectory (`[trajectory.fourier]`, from
+    /// `host-sim excite`), then follow it (for identification: record it with `record`).
+    Excite {
+        /// The scenario file, e.g. host-sim/scenarios/excite.toml.
+        #[arg(long)]
+        file: std::path::PathBuf,
+        /// Blend to the series' start, s.
+        #[arg(long, default_value_t = 2.0)]
+        lead_in: f32,
+    },
     /// Move to a point with quintic (C²) timing and hold it.
     Move {
         /// Target x,z in m.
@@ -89,7 +99,8 @@ enum Command {
     Subtask {
         /// joint | orientation | band.
         kind: String,
-        /// The values (see above).
+        /// The values (see above); negative ones need no `--`.
+        #[arg(allow_hyphen_values = true)]
         values: Vec<String>,
     },
     /// Gains; those not given keep their values.
@@ -307,6 +318,12 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             ramp_rate: ramp,
             lead_in,
         }))?),
+        Command::Excite { file, lead_in } => {
+            let text = std::fs::read_to_string(&file).map_err(|e| format!("{}: {e}", file.display()))?;
+            let spec = excite::fourier_from_scenario(&text, lead_in)
+                .map_err(|e| format!("{}: {e}", file.display()))?;
+            done(c.command(&Request::SetTrajectory(spec))?)
+        }
         Command::Move { to, duration } => {
             done(c.command(&Request::SetTrajectory(TrajectorySpec::MoveTo {
                 target: to,
