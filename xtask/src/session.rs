@@ -18,7 +18,7 @@ use firmware_example::protocol::messages::{
 };
 use nalgebra::{Vector2, Vector3};
 use serde::{Deserialize, Serialize};
-use servoctl::client::Client;
+use servoctl::client::{Client, ClientError};
 use std::io::Write;
 use std::net::{TcpListener, TcpStream};
 use std::path::Path;
@@ -194,6 +194,8 @@ struct Board {
     client: Client,
     ok: u64,
     failed: u64,
+    /// Status polls of `wait_for` that got no reply after every retry.
+    unanswered_polls: u64,
 }
 
 impl Board {
@@ -239,7 +241,27 @@ impl Board {
     fn wait_for(&mut self, wall: Duration, until: impl Fn(&Status) -> bool) -> Result<Status, String> {
         let end = Instant::now() + wall;
         loop {
-            let s = self.status()?;
+            // While the emulator boots or resets on a loaded machine a poll can go unanswered
+            // after every retry; only the wall limit ends the wait (unanswered polls are
+            // counted apart, not as failed requests).
+            let s = match self.client.request(&Request::Status) {
+                Ok(Response::Status(s)) => {
+                    self.ok += 1;
+                    s
+                }
+                Err(ClientError::Timeout) if Instant::now() < end => {
+                    self.unanswered_polls += 1;
+                    continue;
+                }
+                Ok(other) => {
+                    self.failed += 1;
+                    return Err(format!("status: unexpected reply {other:?}"));
+                }
+                Err(e) => {
+                    self.failed += 1;
+                    return Err(format!("Status: {e}"));
+                }
+            };
             if until(&s) {
                 return Ok(s);
             }
@@ -425,6 +447,7 @@ fn drive(
         client,
         ok: 0,
         failed: 0,
+        unanswered_polls: 0,
     };
     let mut o = SessionOutcome::default();
     let wall = Duration::from_secs(120);
@@ -572,6 +595,12 @@ fn drive(
     let c = b.client.counters();
     (o.telemetry_frames, o.telemetry_lost) = (c.telemetry, c.telemetry_lost);
     (o.commands_ok, o.commands_failed) = (b.ok, b.failed);
+    if b.unanswered_polls > 0 {
+        eprintln!(
+            "qemu session: {} status polls went unanswered while waiting (emulator booting, resetting or slow)",
+            b.unanswered_polls
+        );
+    }
     Ok(o)
 }
 
