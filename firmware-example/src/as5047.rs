@@ -137,17 +137,22 @@ pub struct As5047<SPI> {
     last_error_flags: u16,
     /// Pipelined mode: a READ ANGLECOM is outstanding, so the next answer is an angle.
     primed: bool,
+    /// Joint radians per count: 2π/16384 · direction / gear ratio (folded once).
+    radians_per_count: f32,
+}
+
+/// Joint radians per encoder count of a mounting.
+fn radians_per_count(config: &EncoderConfig) -> f32 {
+    core::f32::consts::TAU / COUNTS_PER_TURN as f32 * config.direction / config.gear_ratio
 }
 
 /// The signed difference `raw − prev` of two 14-bit counts, wrapped to −8192..=8191 (the
 /// shortest way round, so turns are counted while the shaft moves < ½ turn per sample).
+#[inline(always)]
 pub fn wrap_counts(raw: u16, prev: u16) -> i32 {
-    let d = (i32::from(raw) - i32::from(prev)).rem_euclid(COUNTS_PER_TURN);
-    if d >= COUNTS_PER_TURN / 2 {
-        d - COUNTS_PER_TURN
-    } else {
-        d
-    }
+    // The 14-bit difference sign-extended: one bit-field extract on an M4.
+    const SHIFT: u32 = 32 - 14;
+    ((i32::from(raw) - i32::from(prev)) << SHIFT) >> SHIFT
 }
 
 impl<SPI: SpiDevice<u8>> As5047<SPI> {
@@ -160,6 +165,7 @@ impl<SPI: SpiDevice<u8>> As5047<SPI> {
             total_counts: 0,
             last_error_flags: 0,
             primed: false,
+            radians_per_count: radians_per_count(&config),
         }
     }
 
@@ -202,8 +208,7 @@ impl<SPI: SpiDevice<u8>> As5047<SPI> {
 
     /// The joint angle of the last good sample, rad.
     pub fn angle(&self) -> f32 {
-        let shaft = self.total_counts as f32 * (core::f32::consts::TAU / COUNTS_PER_TURN as f32);
-        self.config.direction * shaft / self.config.gear_ratio + self.config.zero_offset
+        self.total_counts as f32 * self.radians_per_count + self.config.zero_offset
     }
 
     /// One 16-bit frame in its own chip-select cycle; returns the answer clocked out.

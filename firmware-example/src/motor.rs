@@ -53,21 +53,88 @@ impl MotorConfig {
     /// Signed duty (−max_duty..=max_duty) for joint torque `torque` (N·m) at joint velocity
     /// `velocity` (rad/s), with the current it asks for; `true` if a limit was hit.
     pub fn duty_for(&self, torque: f32, velocity: f32) -> (f32, f32, bool) {
-        let want = self.direction * torque / (self.torque_constant * self.gear_ratio);
-        let current = clip(want, self.current_limit);
-        let mut volts = current * self.winding_resistance;
-        if self.back_emf_compensation {
-            volts += self.torque_constant * self.gear_ratio * self.direction * velocity;
+        self.constants().duty_for(torque, velocity)
+    }
+
+    /// The constants of [`Self::duty_for`], folded once (no division per tick).
+    pub fn constants(&self) -> DriveConstants {
+        let ktn = self.torque_constant * self.gear_ratio;
+        DriveConstants {
+            amps_per_newton_metre: self.direction / ktn,
+            current_limit: self.current_limit,
+            duty_per_amp: self.winding_resistance / self.bus_voltage,
+            duty_per_joint_speed: if self.back_emf_compensation {
+                ktn * self.direction / self.bus_voltage
+            } else {
+                0.0
+            },
+            // At most 1, so that a duty never scales past the PWM's full scale.
+            max_duty: if self.max_duty < 1.0 { self.max_duty } else { 1.0 },
         }
-        let duty = volts / self.bus_voltage;
-        let clamped = clip(duty, self.max_duty);
-        let limited = current != want || clamped != duty;
-        // NaN in → zero out (`clip` passes NaN through).
-        if clamped.is_finite() {
-            (clamped, current, limited)
+    }
+}
+
+/// [`MotorConfig`] folded for the per-tick conversion: duty = R/V_bus · i + k_e N/V_bus · θ̇
+/// with i = clip(τ/(k_t N)).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub struct DriveConstants {
+    /// direction / (k_t N), A per N·m.
+    pub amps_per_newton_metre: f32,
+    /// |i| limit, A.
+    pub current_limit: f32,
+    /// R / V_bus, per A.
+    pub duty_per_amp: f32,
+    /// k_e N · direction / V_bus (0 without back-EMF compensation), per rad/s.
+    pub duty_per_joint_speed: f32,
+    /// |duty| limit (≤ 1).
+    pub max_duty: f32,
+}
+
+impl DriveConstants {
+    /// See [`MotorConfig::duty_for`].
+    #[inline(always)]
+    pub fn duty_for(&self, torque: f32, velocity: f32) -> (f32, f32, bool) {
+        let (duty, current, limited, _) = self.command(torque, velocity);
+        (duty, current, limited)
+    }
+
+    /// Duty, current, whether a limit bound, and the joint torque that duty delivers by this
+    /// model (N·m: `torque` itself unless a limit bound).
+    #[inline(always)]
+    fn command(&self, torque: f32, velocity: f32) -> (f32, f32, bool, f32) {
+        let current = torque * self.amps_per_newton_metre;
+        let duty = current * self.duty_per_amp + self.duty_per_joint_speed * velocity;
+        // Within both limits (false for NaN): nothing to clip, the common case in two
+        // compares.
+        if current.abs() <= self.current_limit && duty.abs() <= self.max_duty {
+            (duty, current, false, torque)
         } else {
-            (0.0, 0.0, true)
+            self.limited(current, velocity)
         }
+    }
+
+    /// [`Self::command`] when a limit binds or an input is NaN.
+    #[cold]
+    #[inline(never)]
+    fn limited(&self, want: f32, velocity: f32) -> (f32, f32, bool, f32) {
+        let current = clip(want, self.current_limit);
+        let duty = clip(
+            current * self.duty_per_amp + self.duty_per_joint_speed * velocity,
+            self.max_duty,
+        );
+        // NaN in → zero out (`clip` passes NaN through; ±∞ torque is clipped to the limit).
+        if !duty.is_nan() {
+            (duty, current, true, self.torque_at(duty, velocity))
+        } else {
+            (0.0, 0.0, true, 0.0)
+        }
+    }
+
+    /// The joint torque the drive gives at `duty` and joint velocity `velocity` by this model
+    /// (what a limited command really delivers), N·m.
+    pub fn torque_at(&self, duty: f32, velocity: f32) -> f32 {
+        (duty - self.duty_per_joint_speed * velocity) / (self.duty_per_amp * self.amps_per_newton_metre)
     }
 }
 
@@ -101,6 +168,9 @@ pub enum MotorError<P, D, E> {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct MotorCommand {
+    /// The joint torque the drive delivers by its model, N·m: the torque asked for, or what
+    /// a current or duty limit leaves of it (what the supervisor's observer is told).
+    pub torque: f32,
     /// Signed duty, −1..=1.
     pub duty: f32,
     /// Commanded current, A.
@@ -118,7 +188,7 @@ pub struct Motor<PWM, DIR, EN> {
     dir: DIR,
     en: EN,
     config: MotorConfig,
-    last: MotorCommand,
+    constants: DriveConstants,
 }
 
 /// The error type of a [`Motor`] over these pins.
@@ -135,19 +205,14 @@ impl<PWM: SetDutyCycle, DIR: OutputPin, EN: OutputPin> Motor<PWM, DIR, EN> {
             pwm,
             dir,
             en,
+            constants: config.constants(),
             config,
-            last: MotorCommand::default(),
         }
     }
 
     /// The drive's constants.
     pub fn config(&self) -> &MotorConfig {
         &self.config
-    }
-
-    /// The last command written.
-    pub fn last_command(&self) -> &MotorCommand {
-        &self.last
     }
 
     /// The PWM output (for simulation and diagnostics).
@@ -165,7 +230,6 @@ impl<PWM: SetDutyCycle, DIR: OutputPin, EN: OutputPin> Motor<PWM, DIR, EN> {
     pub fn disable(&mut self) -> Result<(), MotorErrorOf<PWM, DIR, EN>> {
         let duty = self.pwm.set_duty_cycle_fully_off().map_err(MotorError::Pwm);
         let en = self.en.set_low().map_err(MotorError::Enable);
-        self.last = MotorCommand::default();
         duty.and(en)
     }
 
@@ -176,25 +240,25 @@ impl<PWM: SetDutyCycle, DIR: OutputPin, EN: OutputPin> Motor<PWM, DIR, EN> {
     }
 
     /// Writes the duty for `torque` (N·m) at joint velocity `velocity` (rad/s).
+    #[inline(always)]
     pub fn apply(&mut self, torque: f32, velocity: f32) -> Result<MotorCommand, MotorErrorOf<PWM, DIR, EN>> {
-        let (duty, current, limited) = self.config.duty_for(torque, velocity);
-        let max = self.pwm.max_duty_cycle();
-        // Compare and select: `f32::min` is a library call (`fminf`) on an M4F. The `as`
-        // cast saturates (and maps NaN to 0), so no value can panic here.
-        let (scaled, full) = (duty.abs() * f32::from(max) + 0.5, f32::from(max));
-        let compare = if scaled > full { full } else { scaled } as u16;
+        let (duty, current, limited, torque) = self.constants.command(torque, velocity);
+        let full = f32::from(self.pwm.max_duty_cycle());
+        // |duty| ≤ 1 (NaN was zeroed), so |duty|·full + ½ rounds to at most full: no clamp,
+        // and the cast cannot wrap.
+        let compare = (duty.abs() * full + 0.5) as u32 as u16;
         if duty >= 0.0 {
             self.dir.set_high().map_err(MotorError::Direction)?;
         } else {
             self.dir.set_low().map_err(MotorError::Direction)?;
         }
         self.pwm.set_duty_cycle(compare).map_err(MotorError::Pwm)?;
-        self.last = MotorCommand {
+        Ok(MotorCommand {
+            torque,
             duty,
             current,
             compare,
             limited,
-        };
-        Ok(self.last)
+        })
     }
 }

@@ -167,10 +167,79 @@ pub struct ServoLoop<E, M, L, N, R> {
     angles: [f32; 3],
     bad_frames: [u8; 3],
     stall_ticks: [u32; 3],
+    /// Some stall count is running (checked on every tick until it is not).
+    stalling: bool,
+    /// max_joint_speed · T_s: the largest plausible change of an angle in one tick, rad.
+    max_step: f32,
+    /// max_task_error², m² (compared with |e|², so the tick needs no square root).
+    max_task_error_squared: f32,
     state: State,
     clock: TrajectoryClock,
     timer: TaskTimer,
     counters: Counters,
+    /// The last tick's report, written in place (returning it by value costs a copy).
+    report: TickReport,
+}
+
+/// One joint's sample: a good frame updates the angle and the observer; a bad one, or a
+/// valid frame further from the last good angle than the joint can move since then (a
+/// corrupt value with good parity), is dropped: the angle is held and the observer coasts.
+/// The velocity estimate, and why the frame was dropped.
+#[inline(always)]
+fn sample_joint<X: crate::encoders::Error>(
+    read: Result<f32, X>,
+    angle: &mut f32,
+    observer: &mut TrackingObserver,
+    bad: &mut u8,
+    max_step: f32,
+) -> (f32, Option<SampleError>) {
+    let error = match read {
+        Ok(a) => {
+            let jump = (a - *angle).abs();
+            // The common case is one compare; after dropped frames the joint had longer.
+            if jump <= max_step || jump <= max_step * f32::from(bad.saturating_add(1)) {
+                *angle = a;
+                *bad = 0;
+                return (observer.update(a), None);
+            }
+            SampleError::Implausible
+        }
+        Err(e) => e.kind(),
+    };
+    *bad = bad.saturating_add(1);
+    (observer.predict(), Some(error))
+}
+
+impl TickReport {
+    /// Before the first tick.
+    const EMPTY: Self = Self {
+        ticks: 0,
+        time: 0.0,
+        desired: DesiredSample {
+            position: Vector2::new(0.0, 0.0),
+            velocity: Vector2::new(0.0, 0.0),
+            acceleration: Vector2::new(0.0, 0.0),
+        },
+        theta: Vector3::new(0.0, 0.0, 0.0),
+        theta_dot: Vector3::new(0.0, 0.0, 0.0),
+        torque: Vector3::new(0.0, 0.0, 0.0),
+        task_error: Vector2::new(0.0, 0.0),
+        subtask_value: 0.0,
+        flags: Flags {
+            singular: false,
+            subtask_degenerate: false,
+            saturated: false,
+            adaptation_limited: false,
+        },
+        dropped: 0,
+        commands: [MotorCommand {
+            torque: 0.0,
+            duty: 0.0,
+            current: 0.0,
+            compare: 0,
+            limited: false,
+        }; 3],
+    };
 }
 
 impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Trajectory<f32>>
@@ -224,10 +293,14 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
             angles: [0.0; 3],
             bad_frames: [0; 3],
             stall_ticks: [0; 3],
+            stalling: false,
+            max_step: config.max_joint_speed * config.controller.sample_period,
+            max_task_error_squared: config.max_task_error * config.max_task_error,
             state: State::Disarmed,
             clock,
             timer: TaskTimer::default(),
             counters: Counters::default(),
+            report: TickReport::EMPTY,
         })
     }
 
@@ -287,6 +360,7 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
         }
         self.bad_frames = [0; 3];
         self.stall_ticks = [0; 3];
+        self.stalling = false;
         self.clock.set_ticks(0);
         self.state = State::Armed;
         Ok(report)
@@ -439,12 +513,12 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
     /// One servo period, measured with the board's free-running counter `now`; a step longer
     /// than the deadline latches [`Fault::DeadlineMissed`] (after its outputs were written,
     /// which then go safe).
-    pub fn tick_timed(&mut self, mut now: impl FnMut() -> u32) -> Result<TickReport, Inactive> {
+    pub fn tick_timed(&mut self, mut now: impl FnMut() -> u32) -> Result<&TickReport, Inactive> {
         let start = now();
-        let result = self.tick();
+        let ran = self.tick().map(|_| ());
         let end = now();
         if self.record_duration(start, end) {
-            Ok(result?)
+            ran.map(|()| &self.report)
         } else {
             Err(self.inactive())
         }
@@ -464,6 +538,37 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
         true
     }
 
+    /// Latches `fault` (outputs safe) and says so: the end of a tick that failed.
+    #[cold]
+    #[inline(never)]
+    fn fail(&mut self, fault: Fault) -> Inactive {
+        self.trip(fault);
+        self.inactive()
+    }
+
+    /// Counts this tick's dropped frames (`errors`, per joint); latches
+    /// [`Fault::EncoderLost`] for the first joint with too many bad frames in a row. The
+    /// joints whose frame was dropped, bit j for joint j.
+    #[cold]
+    #[inline(never)]
+    fn count_dropped(&mut self, errors: [Option<SampleError>; 3]) -> Result<u8, Inactive> {
+        let mut dropped = 0u8;
+        let mut lost = None;
+        for ((joint, error), bad) in Joint::ALL.into_iter().zip(errors).zip(self.bad_frames) {
+            if let Some(e) = error {
+                dropped |= 1 << joint.index();
+                self.counters.dropped_frames = self.counters.dropped_frames.wrapping_add(1);
+                if bad >= self.config.max_consecutive_bad_frames && lost.is_none() {
+                    lost = Some(Fault::EncoderLost { joint, last: e });
+                }
+            }
+        }
+        match lost {
+            Some(fault) => Err(self.fail(fault)),
+            None => Ok(dropped),
+        }
+    }
+
     fn inactive(&self) -> Inactive {
         match self.state {
             State::Faulted(f) => Inactive::Faulted(f),
@@ -473,10 +578,12 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
 
     /// Counts, per joint, the ticks in a row with |τ| at its limit and |θ̇| below the stall
     /// speed; the first joint whose count reaches the limit.
+    #[inline(always)]
     fn stalled(&mut self, torque: &Vector3<f32>, theta_dot: &Vector3<f32>) -> Option<Joint> {
         let check = self.config.stall?;
         let limits = self.config.controller.torque_limit;
         let mut hit = None;
+        let mut counting = false;
         for (j, ((count, limit), (t, w))) in Joint::ALL.into_iter().zip(
             self.stall_ticks
                 .iter_mut()
@@ -486,6 +593,7 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
             // τ is clipped to exactly its limit; the factor only absorbs rounding.
             if t.abs() >= 0.999 * limit && w.abs() < check.speed {
                 *count = count.saturating_add(1);
+                counting = true;
                 if *count >= check.ticks && hit.is_none() {
                     hit = Some(j);
                 }
@@ -493,91 +601,64 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
                 *count = 0;
             }
         }
+        self.stalling = counting;
         hit
     }
 
-    /// One servo period: sample, estimate, step, write the outputs.
-    pub fn tick(&mut self) -> Result<TickReport, Inactive> {
+    /// The last tick's report (see [`Self::tick`]).
+    pub fn report(&self) -> &TickReport {
+        &self.report
+    }
+
+    /// One servo period: sample, estimate, step, write the outputs. The report is the loop's
+    /// own (written in place; `.copied()` to keep it past the next call).
+    pub fn tick(&mut self) -> Result<&TickReport, Inactive> {
         if self.state != State::Armed {
             return Err(self.inactive());
         }
-        let mut dropped = 0u8;
-        let mut theta_dot = [0.0f32; 3];
-        let max_step = self.config.max_joint_speed * self.config.controller.sample_period;
-        for joint in Joint::ALL {
-            let sample = self.encoders.read(joint).map_err(|e| e.kind());
-            let i = joint.index();
-            let (Some(angle), Some(obs), Some(bad), Some(rate)) = (
-                self.angles.get_mut(i),
-                self.observers.get_mut(i),
-                self.bad_frames.get_mut(i),
-                theta_dot.get_mut(i),
-            ) else {
-                continue;
-            };
-            // A valid frame is still wrong if the joint cannot have got there since the
-            // last good sample (a corrupt value with good parity): drop it like a bad one.
-            let sample = match sample {
-                Ok(a) if (a - *angle).abs() > max_step * f32::from(bad.saturating_add(1)) => {
-                    Err(SampleError::Implausible)
-                }
-                s => s,
-            };
-            match sample {
-                Ok(a) => {
-                    *angle = a;
-                    *bad = 0;
-                    *rate = obs.update(a);
-                }
-                Err(e) => {
-                    // Drop the frame: hold the last good angle, let the observer coast.
-                    dropped |= 1 << i;
-                    self.counters.dropped_frames = self.counters.dropped_frames.wrapping_add(1);
-                    *bad = bad.saturating_add(1);
-                    *rate = obs.predict();
-                    if *bad >= self.config.max_consecutive_bad_frames {
-                        self.trip(Fault::EncoderLost { joint, last: e });
-                        return Err(self.inactive());
-                    }
-                }
-            }
-        }
+        let max_step = self.max_step;
+        let [a1, a2, a3] = &mut self.angles;
+        let [o1, o2, o3] = &mut self.observers;
+        let [b1, b2, b3] = &mut self.bad_frames;
+        let (w1, e1) = sample_joint(self.encoders.read(Joint::First), a1, o1, b1, max_step);
+        let (w2, e2) = sample_joint(self.encoders.read(Joint::Second), a2, o2, b2, max_step);
+        let (w3, e3) = sample_joint(self.encoders.read(Joint::Third), a3, o3, b3, max_step);
+        let dropped = if e1.is_some() | e2.is_some() | e3.is_some() {
+            self.count_dropped([e1, e2, e3])?
+        } else {
+            0
+        };
         let theta = Vector3::from(self.angles);
-        let theta_dot = Vector3::from(theta_dot);
+        let theta_dot = Vector3::new(w1, w2, w3);
         let time = self.clock.time_f32();
         let desired = self.trajectory.sample(time);
         let out: StepOutput<f32> = match self.controller.step(&theta, &theta_dot, &desired) {
             Ok(o) => o,
-            Err(e) => {
-                self.trip(Fault::Controller(e));
-                return Err(self.inactive());
-            }
+            Err(e) => return Err(self.fail(Fault::Controller(e))),
         };
-        let error = out.task_error.norm();
-        if error > self.config.max_task_error {
-            self.trip(Fault::TrackingError {
-                error_um: (error * 1e6) as u32,
-            });
-            return Err(self.inactive());
+        if out.task_error.norm_squared() > self.max_task_error_squared {
+            let error_um = (out.task_error.norm() * 1e6) as u32;
+            return Err(self.fail(Fault::TrackingError { error_um }));
         }
-        if let Some(joint) = self.stalled(&out.torque, &theta_dot) {
-            self.trip(Fault::Stalled { joint });
-            return Err(self.inactive());
+        // A stall needs a torque at its limit, which the step flags as `saturated`.
+        if out.flags.saturated | self.stalling {
+            if let Some(joint) = self.stalled(&out.torque, &theta_dot) {
+                return Err(self.fail(Fault::Stalled { joint }));
+            }
         }
         let commands = match self.motors.apply(&out.torque, &theta_dot) {
             Ok(c) => c,
             Err(e) => {
-                self.trip(Fault::MotorOutput {
+                return Err(self.fail(Fault::MotorOutput {
                     joint: e.joint,
                     output: e.error.kind(),
-                });
-                return Err(self.inactive());
+                }))
             }
         };
         let ticks = self.clock.ticks();
         self.clock.advance();
         self.counters.steps = self.counters.steps.wrapping_add(1);
-        Ok(TickReport {
+        self.report = TickReport {
             ticks,
             time,
             desired,
@@ -589,6 +670,7 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
             flags: out.flags,
             dropped,
             commands,
-        })
+        };
+        Ok(&self.report)
     }
 }

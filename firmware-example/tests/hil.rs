@@ -80,7 +80,7 @@ fn run(servo: &mut Servo, rig: &mut Rig<f64>, seconds: f64, mut each: impl FnMut
     };
     for k in 0..n {
         each(k, servo);
-        let report = servo.tick();
+        let report = servo.tick().copied();
         if report.is_err() && servo.fault().is_some() {
             break;
         }

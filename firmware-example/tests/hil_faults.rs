@@ -102,7 +102,7 @@ impl Hil {
         let start = self.samples.len() as u32;
         for k in start..n {
             each(k, self);
-            let report = self.servo.tick();
+            let report = self.servo.tick().copied();
             assert!(
                 self.rig.actuate(self.servo.motors_mut(), DT),
                 "plant failed at tick {k}"

@@ -61,7 +61,7 @@ fn step<R: Trajectory<f32>>(
     servo: &mut Servo<R>,
     rig: &mut Rig<f64>,
 ) -> Result<firmware_example::TickReport, Inactive> {
-    let r = servo.tick();
+    let r = servo.tick().copied();
     assert!(rig.actuate(servo.motors_mut(), 1e-4));
     rig.sense(servo.encoders_mut());
     r

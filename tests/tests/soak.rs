@@ -67,7 +67,10 @@ fn one_hour_at_10_khz_with_noise_and_projection() {
     let steps = (seconds * rate).round() as u64;
     let (mut worst_e, mut worst_ys, mut flagged) = (0.0f64, 0.0f64, 0u64);
     for k in 0..steps {
-        let report = servo.tick().unwrap_or_else(|e| panic!("tick {k}: {e:?}"));
+        let report = servo
+            .tick()
+            .copied()
+            .unwrap_or_else(|e| panic!("tick {k}: {e:?}"));
         let est = servo.controller().parameters();
         assert!(
             est.iter()

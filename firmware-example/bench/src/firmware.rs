@@ -198,10 +198,12 @@ bench_step!(bench_adaptive_step, adaptive, 2);
 bench_step!(bench_adaptive_step_no_subtask, adaptive_no_subtask, 3);
 
 bench_fn!(
-    /// One whole servo-loop iteration of firmware-example (`ServoLoop::tick_timed`).
+    /// One whole servo-loop iteration of firmware-example (`ServoLoop::tick_timed`). The loop
+    /// writes its report in place (a telemetry task reads it by reference on the ticks it
+    /// sends one); the wrapper keeps only whether the tick ran the controller.
     bench_servo_loop_iteration, |c| {
         if let Some(s) = c.servo.as_mut() {
-            c.servo_out = black_box(Some(s.tick_timed(servo::now)));
+            c.servo_out = Some(s.tick_timed(servo::now).map(|_| ()));
         }
     }
 );

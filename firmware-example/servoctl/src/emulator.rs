@@ -151,7 +151,7 @@ impl Board {
     /// One servo period; a telemetry frame into `out` if one is due (its length).
     fn tick(&mut self, out: &mut [u8]) -> Option<usize> {
         let dt = f64::from(self.servo.config().controller.sample_period);
-        let result = self.servo.tick();
+        let result = self.servo.tick().copied();
         self.ticks += 1;
         let sample = self.tap.after_tick(&self.telemetry, &self.servo, &result);
         if result.is_ok() {

@@ -293,7 +293,7 @@ mod app {
                 _ => inject.spi_errors = 1,
             }
         }
-        let report: Result<TickReport, Inactive> = l.servo.tick_timed(now);
+        let report: Result<TickReport, Inactive> = l.servo.tick_timed(now).copied();
         cx.shared.status.lock(|s| *s = l.servo.status(report));
         // Judge the true arm at the end of this period against x_d in f64 at the exact time
         // (reduced by f64 `fmod`, which is exact, not by the loop's fixed-point clock).

@@ -212,7 +212,7 @@ mod app {
         if !*l.odd {
             return;
         }
-        let report = l.servo.tick_timed(DWT::cycle_count);
+        let report = l.servo.tick_timed(DWT::cycle_count).copied();
         // At the ceiling of `status`: this lock masks nothing.
         cx.shared.status.lock(|s| *s = l.servo.status(report));
         *l.ticks = l.ticks.wrapping_add(1);

@@ -148,7 +148,7 @@ impl Bench {
         let n = (seconds / dt).round() as u32;
         let mut out = [0u8; MAX_UPLINK_FRAME];
         for _ in 0..n {
-            let result = self.servo.tick();
+            let result = self.servo.tick().copied();
             if let Some(sample) = self.tap.after_tick(&self.telemetry, &self.servo, &result) {
                 let len = self.sender.encode(&sample, &mut out).expect("fits");
                 match decode_uplink(&out[..len]).1 {

@@ -14,7 +14,7 @@ use embedded_hal::pwm::{ErrorType as PwmErrorType, SetDutyCycle};
 use embedded_hal::spi::{ErrorType as SpiErrorType, Operation, SpiDevice};
 use firmware_example::as5047::answer_frame;
 use firmware_example::sim::SimPin;
-use firmware_example::{board, As5047, Inactive, Motor, ServoLoop, TickReport};
+use firmware_example::{board, As5047, Inactive, Motor, ServoLoop};
 
 /// Servo rate of the measured loop (the QEMU closed loop's), Hz.
 pub const RATE_HZ: f32 = 10_000.0;
@@ -76,7 +76,7 @@ type Drive = Motor<StorePwm, SimPin, SimPin>;
 /// The measured servo loop.
 pub type Servo = board::Servo<(Enc, Enc, Enc), (Drive, Drive, Drive), Circle<f32>>;
 /// What one tick returns.
-pub type TickResult = Result<TickReport, Inactive>;
+pub type TickResult = Result<(), Inactive>;
 
 /// Shaft angle of each encoder when its joint is at the homing angle, rad (arbitrary).
 const SHAFT_AT_HOME: [f32; 3] = [0.7, 2.1, 4.0];
