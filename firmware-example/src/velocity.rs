@@ -6,6 +6,30 @@
 //! continuous-time poles sit at −b (critically damped) for a bandwidth b in rad/s. Unlike a
 //! raw difference (θₖ − θₖ₋₁)/T_s, quantisation noise is low-passed at b; unlike a plain
 //! low-pass of that difference, the estimate has no lag on a constant-velocity ramp.
+//!
+//! Two details of the f32 arithmetic, both for the supervisor's frozen-reading check (a
+//! stuck sensor repeats its reading bit for bit, θ̇ included):
+//! - The state is kept relative to the last measurement (d = θ̂ − θ), not as θ̂ itself. Near
+//!   θ ≈ 3 rad an absolute θ̂ sits on a grid of 2.4·10⁻⁷ rad, where T_s ω̂ of a slow joint
+//!   rounds away: with a constant input, θ̂ then hovers one step off θ and ω̂ cycles with a
+//!   period of ≈ 36 ticks and ±1.3·10⁻³ rad/s, for good (one start in five, measured). Relative
+//!   to θ the error decays to exactly zero.
+//! - [`on_grid`] puts an estimate on a grid of 2⁻²⁰ rad/s (≈ 1 µrad/s for |ω̂| < 4 rad/s, at
+//!   most 2⁻¹⁶ below 100 rad/s: far below what 14-bit angles resolve), so once the decaying
+//!   value is below half a step it reads exactly 0 — within 10 ms after the input froze (at
+//!   up to 3 rad/s, 2500 rad/s bandwidth), instead of ≈ 55 ms of denormal tail. The servo
+//!   loop hands the supervisor θ̇ on this grid.
+
+/// Adding and subtracting this rounds |x| < 4 to a multiple of 2⁻²⁰ (1.5·2³: the sum stays in
+/// [8, 16), where f32 steps are 2⁻²⁰).
+const GRID: f32 = 12.0;
+
+/// `velocity` rounded to a multiple of 2⁻²⁰ rad/s (coarser above 4 rad/s: 2⁻¹⁶ up to
+/// 100 rad/s); exactly 0 below 2⁻²¹ rad/s.
+#[inline(always)]
+pub fn on_grid(velocity: f32) -> f32 {
+    (velocity + GRID) - GRID
+}
 
 /// Why an observer could not be built.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -22,10 +46,14 @@ pub enum VelocityError {
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 pub struct TrackingObserver {
-    kp_dt: f32,
+    /// k_p T_s − 1: the factor from the residual to the new d.
+    kp_dt_minus_one: f32,
     ki_dt: f32,
     dt: f32,
-    position: f32,
+    /// The last measurement θ, rad.
+    measured: f32,
+    /// d = θ̂ − θ (θ the last measurement), rad.
+    offset: f32,
     velocity: f32,
 }
 
@@ -39,43 +67,56 @@ impl TrackingObserver {
             return Err(VelocityError::TooFastForRate);
         }
         Ok(Self {
-            kp_dt: 2.0 * bandwidth * dt,
+            kp_dt_minus_one: 2.0 * bandwidth * dt - 1.0,
             ki_dt: bandwidth * bandwidth * dt,
             dt,
-            position: 0.0,
+            measured: 0.0,
+            offset: 0.0,
             velocity: 0.0,
         })
     }
 
     /// Restarts at `position` at rest.
     pub fn reset(&mut self, position: f32) {
-        self.position = position;
+        self.measured = position;
+        self.offset = 0.0;
         self.velocity = 0.0;
     }
 
     /// One sample with a measurement; returns the velocity estimate, rad/s.
+    #[inline(always)]
     pub fn update(&mut self, measured: f32) -> f32 {
-        self.position += self.dt * self.velocity;
-        let residual = measured - self.position;
-        self.position += self.kp_dt * residual;
+        // ε = θ − (θ̂ + T_s ω̂), with θ̂ = θ_last + d; then θ̂ ← θ̂ + k_p T_s ε, i.e. the new
+        // d = θ̂ − θ = (k_p T_s − 1) ε.
+        let residual = (measured - self.measured) - self.offset - self.dt * self.velocity;
+        self.measured = measured;
+        self.offset = self.kp_dt_minus_one * residual;
         self.velocity += self.ki_dt * residual;
-        self.velocity
+        self.velocity()
     }
 
     /// One sample without a measurement (a dropped frame): prediction only.
+    #[inline(always)]
     pub fn predict(&mut self) -> f32 {
-        self.position += self.dt * self.velocity;
-        self.velocity
+        self.offset += self.dt * self.velocity;
+        self.velocity()
     }
 
     /// The velocity estimate, rad/s.
+    #[inline(always)]
     pub fn velocity(&self) -> f32 {
         self.velocity
     }
 
+    /// The last measurement, rad (the joint's last good angle).
+    #[inline(always)]
+    pub fn measured(&self) -> f32 {
+        self.measured
+    }
+
     /// The position estimate, rad.
     pub fn position(&self) -> f32 {
-        self.position
+        self.measured + self.offset
     }
 }
 
@@ -127,5 +168,34 @@ mod tests {
 
     fn libm_floor(x: f32) -> f32 {
         x.floor()
+    }
+
+    #[test]
+    fn a_frozen_input_gives_a_reading_on_the_grid_that_repeats_bit_for_bit_within_10_ms() {
+        // What the supervisor's frozen-reading check needs: the joint moving at up to
+        // 3 rad/s, then its angle frozen at one of 2000 angles across ±3 rad. The estimate
+        // reads exactly 0 within 100 ticks (measured: at most 97), and stays there. Without
+        // the output grid this fails (the tail is denormal for ≈ 55 ms); with the absolute
+        // form θ̂ ← θ̂ + T_s ω̂ one start in five never settled (measured once: a limit
+        // cycle of one f32 step in θ̂).
+        let dt = 1e-4;
+        let mut worst = 0;
+        for i in 0..2000 {
+            let frozen = -3.0 + 6.0 * i as f32 / 2000.0 + 1.23e-4;
+            for rate in [0.0f32, 0.01, -0.3, 1.0, 3.0] {
+                let mut o = TrackingObserver::new(2500.0, dt).unwrap();
+                o.reset(frozen - 200.0 * dt * rate);
+                for k in 0..200 {
+                    o.update(frozen - (200 - k) as f32 * dt * rate);
+                }
+                let settled = (0..1000).position(|_| on_grid(o.update(frozen)).to_bits() == 0);
+                let settled = settled.expect("the reading settles");
+                worst = worst.max(settled);
+                for _ in 0..1000 {
+                    assert_eq!(on_grid(o.update(frozen)).to_bits(), 0);
+                }
+            }
+        }
+        assert!(worst <= 100, "{worst} ticks");
     }
 }
