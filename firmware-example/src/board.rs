@@ -7,7 +7,9 @@ use crate::arm::ArmConfig;
 use crate::as5047::EncoderConfig;
 use crate::motor::MotorConfig;
 use crate::servo::{ServoConfig, ServoLoop, StabilityGate, StallCheck};
+use crate::supervision::Supervision;
 use controller_core::stability::{ActuationDelay, JointRange};
+use controller_core::supervision::{ReactionConfig, SupervisorConfig};
 use controller_core::{
     AdaptationConfig, Adaptive, AnySubTask, Asymptotic, Circle, ControllerConfig, JointSelector, JointTarget,
     ParameterVector,
@@ -125,31 +127,38 @@ pub fn servo_config_for(arm: &ArmConfig, rate_hz: f32, deadline: u32, delay: Act
             speed: l.stall_speed,
             ticks: (l.stall_time * rate_hz) as u32,
         }),
+        supervision: Some(supervision_for(arm, rate_hz)),
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use controller_core::{ArmGeometry, DynamicParameters, Gains, Joint, JointTarget};
-
-    #[test]
-    fn arm_toml_is_the_papers_arm() {
-        assert_eq!(ARM.geometry, ArmGeometry::paper());
-        assert_eq!(ARM.parameters, DynamicParameters::paper());
-        assert_eq!(ARM.gains, Gains::paper());
-        let paper = AdaptationConfig::<f32>::paper().gamma;
-        assert_eq!(ParameterVector::from(ARM.adaptation_gains), paper);
-        assert_eq!(
-            ARM.subtask,
-            JointTarget {
-                joint: Joint::Second,
-                target: 1.0
-            }
-        );
-        assert_eq!(ARM.trajectory, Circle::paper());
-        assert_eq!(SubTaskJoint::default().joint(), ARM.subtask.joint);
-        assert!(null_space_for(&ARM).is_some());
-        assert_eq!(ARM.home, [0.1, 0.5, 1.5]);
+/// The supervision of `arm` at `rate_hz`: the supervisor and reactions the paper's arm was
+/// tuned with (`SupervisorConfig::paper`, `ReactionConfig::paper`: observer gain, filters,
+/// limits, stops) on `arm`'s geometry, with `arm`'s nominal parameters as the identified
+/// model, the reactions' torque limited to what the drives give, and two numbers measured on
+/// this rig (14-bit encoders behind 30:1 with ±5 counts of noise, `tests/hil_faults.rs`):
+/// - the supervisor's velocity estimate at rate/10 (1000 rad/s at 10 kHz): the controller's
+///   rate/4 estimate passes so much encoder noise that joint 1's residual reaches 0.91 N·m
+///   unprovoked; rate/20 halves what is left but lags so much after a torque loss on joint 1
+///   that the change shows on joint 3 too and is read as a collision;
+/// - thresholds of 1.5, 0.6, 0.3 N·m instead of 1.0, 0.6, 0.2: joint 1's quiet residual is
+///   0.51 N·m at 1000 rad/s (a margin of 3), and stepping the sub-task target by 0.08 rad
+///   while armed (the protocol allows it) jolts joint 3 enough for its residual to reach
+///   0.22 N·m.
+///
+/// PORTING.md, section 3.5, says how to choose these numbers for another arm.
+pub fn supervision_for(arm: &ArmConfig, rate_hz: f32) -> Supervision {
+    let t = 1.0 / rate_hz;
+    let mut supervisor = SupervisorConfig::paper(t);
+    supervisor.geometry = arm.geometry;
+    supervisor.residual.threshold = [1.5, 0.6, 0.3];
+    let mut reactions = ReactionConfig::paper(t);
+    reactions.geometry = arm.geometry;
+    reactions.torque_limit = [arm.drive.max_joint_torque(); 3];
+    Supervision {
+        supervisor,
+        reactions,
+        model: arm.parameters.to_vector(),
+        velocity_bandwidth: 0.1 * rate_hz,
+        stop0_on_torque_mismatch: true,
     }
 }

@@ -48,6 +48,10 @@ pub enum SampleError {
     /// A valid frame whose angle is further from the last good one than the joint can move
     /// in the time between them (`ServoConfig::max_joint_speed`): a corrupt value.
     Implausible,
+    /// Valid frames whose reading (angle and velocity estimate) repeated bit for bit for the
+    /// supervisor's `frozen_time`: a stuck sensor (a live one never repeats itself, its noise
+    /// changes the reading every sample).
+    Frozen,
 }
 
 /// A latched fault: outputs are in the safe state (zero torque, drivers disabled) until the
@@ -56,7 +60,8 @@ pub enum SampleError {
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
 pub enum Fault {
-    /// `max_consecutive_bad_frames` bad samples in a row on `joint`.
+    /// `max_consecutive_bad_frames` bad samples in a row on `joint`, or (`last: Frozen`) the
+    /// supervisor found its reading frozen.
     EncoderLost {
         /// The joint.
         joint: Joint,
@@ -92,12 +97,44 @@ pub enum Fault {
         /// The joint.
         joint: Joint,
     },
+    /// The supervisor saw a sudden external torque that is not a load (contact with the
+    /// environment); `joint` is the most distal joint that feels it.
+    Collision {
+        /// The joint.
+        joint: Joint,
+    },
+    /// The supervisor's residual shows a torque on `joint` alone, against the torque it is
+    /// commanded: its drive does not deliver (a lost phase, a wrong current limit, a slipping
+    /// gear) or the joint brakes itself.
+    TorqueMismatch {
+        /// The joint.
+        joint: Joint,
+    },
+    /// `joint`'s measured angle left its hard limits (the supervisor's `limits`).
+    JointLimit {
+        /// The joint.
+        joint: Joint,
+    },
+    /// `joint`'s measured speed exceeded its limit (the supervisor's `limits.max_speed`).
+    OverSpeed {
+        /// The joint.
+        joint: Joint,
+    },
+    /// The supervisor saw a load change (a sudden downward force at the tip) and the
+    /// reactions are set to stop for it (by default a load change only updates the
+    /// supervisor's model and latches nothing).
+    LoadChange {
+        /// The joint.
+        joint: Joint,
+    },
 }
 
 impl Fault {
     /// A stable numeric code for logs, a status register or a host protocol:
-    /// `0x01jj` encoder lost on joint jj, `0x0200` deadline, `0x03nn` controller, `0x04jj` motor,
-    /// `0x0500` tracking error, `0x06jj` stalled on joint jj (jj = [`Joint::index`], 0..=2).
+    /// `0x01jj` encoder lost on joint jj (also frozen), `0x0200` deadline, `0x03nn`
+    /// controller, `0x04jj` motor (also its brake), `0x0500` tracking error, `0x06jj` stalled,
+    /// and from the supervisor `0x07jj` collision, `0x08jj` torque mismatch, `0x09jj` joint
+    /// limit, `0x0Ajj` over-speed, `0x0Bjj` load change (jj = [`Joint::index`], 0..=2).
     pub fn code(&self) -> u16 {
         let j = |joint: &Joint| joint.index() as u16;
         match self {
@@ -116,6 +153,11 @@ impl Fault {
             Fault::MotorOutput { joint, .. } => 0x0400 | j(joint),
             Fault::TrackingError { .. } => 0x0500,
             Fault::Stalled { joint } => 0x0600 | j(joint),
+            Fault::Collision { joint } => 0x0700 | j(joint),
+            Fault::TorqueMismatch { joint } => 0x0800 | j(joint),
+            Fault::JointLimit { joint } => 0x0900 | j(joint),
+            Fault::OverSpeed { joint } => 0x0A00 | j(joint),
+            Fault::LoadChange { joint } => 0x0B00 | j(joint),
         }
     }
 }
@@ -134,6 +176,11 @@ impl core::fmt::Display for Fault {
             Fault::MotorOutput { joint, output } => write!(f, "motor output of {joint} failed ({output:?})"),
             Fault::TrackingError { error_um } => write!(f, "tracking error {error_um} µm over the limit"),
             Fault::Stalled { joint } => write!(f, "{joint} stalled at its torque limit"),
+            Fault::Collision { joint } => write!(f, "collision felt up to {joint}"),
+            Fault::TorqueMismatch { joint } => write!(f, "{joint} does not get the torque it is commanded"),
+            Fault::JointLimit { joint } => write!(f, "{joint} outside its hard limits"),
+            Fault::OverSpeed { joint } => write!(f, "{joint} over its speed limit"),
+            Fault::LoadChange { joint } => write!(f, "load change felt up to {joint}"),
         }
     }
 }
@@ -164,6 +211,11 @@ pub enum ConfigureError {
     /// `max_consecutive_bad_frames` must be ≥ 1, the deadline ≥ 1 count, `max_task_error` and
     /// `max_joint_speed` > 0, a stall check's speed ≥ 0 and ticks ≥ 1.
     Limits,
+    /// The supervision's configuration is invalid (the field is named), or does not fit the
+    /// loop: its sample periods must be the controller's (`supervisor.observer.sample_period`,
+    /// `reactions.sample_period`) and its reactions' torque limits within the controller's
+    /// (`reactions.torque_limit`).
+    Supervision(ConfigError),
 }
 
 impl core::fmt::Display for ConfigureError {

@@ -6,7 +6,8 @@
 //! | [`velocity`] | tracking observer for θ̇ (bandwidth a parameter) |
 //! | [`motor`] | torque → current → duty on `SetDutyCycle` + direction/enable pins |
 //! | [`encoders`], [`motors`] | the two traits the loop drives hardware through (embedded-hal error pattern) |
-//! | [`servo`] | the loop: sample, estimate, step, write; faults; deadline; start-up gate |
+//! | [`servo`] | the loop: sample, estimate, step, write, supervise; faults; deadline; start-up gate |
+//! | [`supervision`] | the supervisor and its reactions in the loop; which fault each event latches |
 //! | [`fault`] | latched fault codes and refusal reasons |
 //! | [`timing`] | last/max step duration (ODrive-style task timer) |
 //! | [`arm`] | one configuration of the arm (geometry, parameters, gains, sub-task, trajectory, drive, limits) |
@@ -46,6 +47,7 @@ pub mod servo;
 #[cfg(feature = "sim")]
 pub mod sim;
 pub mod storage;
+pub mod supervision;
 pub mod timing;
 pub mod velocity;
 
@@ -53,9 +55,10 @@ pub use as5047::{As5047, EncoderConfig, ReadMode};
 pub use encoders::Encoders;
 pub use fault::{ArmError, ConfigureError, Fault, SampleError, SpiFault};
 pub use motor::{Motor, MotorCommand, MotorConfig};
-pub use motors::{JointError, Motors, OutputKind};
+pub use motors::{BrakedError, JointError, Motors, OutputKind, WithBrake};
 pub use servo::{
     Counters, Inactive, ServoConfig, ServoLoop, StabilityGate, StallCheck, State, Status, TickReport,
 };
+pub use supervision::Supervision;
 pub use timing::TaskTimer;
 pub use velocity::TrackingObserver;

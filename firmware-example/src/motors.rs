@@ -21,6 +21,8 @@ pub enum OutputKind {
     Enable,
     /// Anything else a drive reports (a current-loop drive's bus, say).
     Other,
+    /// The holding brake's output.
+    Brake,
 }
 
 /// A motor error the loop can classify.
@@ -75,6 +77,13 @@ pub trait Motors: ErrorType {
     fn disable(&mut self) -> Result<(), JointError<Self::Error>>;
     /// The first joint whose drive configuration is invalid.
     fn check_config(&self) -> Result<(), Joint>;
+    /// Engages (`true`) or releases the holding brake(s); drives without a brake have
+    /// nothing to do (the default). The loop engages it with every safe state and releases
+    /// it after enabling the drives.
+    fn set_brake(&mut self, engaged: bool) -> Result<(), JointError<Self::Error>> {
+        let _ = engaged;
+        Ok(())
+    }
 }
 
 /// A drive's HAL errors reduced to their kinds, so three drives of different pin and
@@ -155,5 +164,83 @@ where
             Some((joint, _)) => Err(joint),
             None => Ok(()),
         }
+    }
+}
+
+/// Motors with one holding brake for the arm on an `OutputPin`, driven fail-safe: the pin
+/// **high releases** the brake (powers its coil), low engages it, so a reset, a cut supply or
+/// a pin left floating low holds the arm. (For a brake per joint, implement [`Motors`] with
+/// your own [`Motors::set_brake`].)
+#[derive(Debug)]
+pub struct WithBrake<M, B> {
+    /// The drives.
+    pub motors: M,
+    /// The brake-release pin.
+    pub brake: B,
+}
+
+/// A drive's error or the brake pin's.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+pub enum BrakedError<E> {
+    /// A drive failed.
+    Drive(E),
+    /// The brake pin failed (`embedded_hal::digital::ErrorKind` has no kind but `Other`).
+    Brake,
+}
+
+impl<E: Error> Error for BrakedError<E> {
+    fn kind(&self) -> OutputKind {
+        match self {
+            BrakedError::Drive(e) => e.kind(),
+            BrakedError::Brake => OutputKind::Brake,
+        }
+    }
+}
+
+impl<M: Motors, B: OutputPin> ErrorType for WithBrake<M, B> {
+    type Error = BrakedError<M::Error>;
+}
+
+fn drive<E>(e: JointError<E>) -> JointError<BrakedError<E>> {
+    JointError {
+        joint: e.joint,
+        error: BrakedError::Drive(e.error),
+    }
+}
+
+impl<M: Motors, B: OutputPin> Motors for WithBrake<M, B> {
+    #[inline(always)]
+    fn apply(
+        &mut self,
+        torque: &Vector3<f32>,
+        velocity: &Vector3<f32>,
+    ) -> Result<[MotorCommand; 3], JointError<Self::Error>> {
+        self.motors.apply(torque, velocity).map_err(drive)
+    }
+
+    fn enable(&mut self) -> Result<(), JointError<Self::Error>> {
+        self.motors.enable().map_err(drive)
+    }
+
+    fn disable(&mut self) -> Result<(), JointError<Self::Error>> {
+        self.motors.disable().map_err(drive)
+    }
+
+    fn check_config(&self) -> Result<(), Joint> {
+        self.motors.check_config()
+    }
+
+    fn set_brake(&mut self, engaged: bool) -> Result<(), JointError<Self::Error>> {
+        let written = if engaged {
+            self.brake.set_low()
+        } else {
+            self.brake.set_high()
+        };
+        written.map_err(|_| JointError {
+            // One brake for the arm: reported on the first joint.
+            joint: Joint::First,
+            error: BrakedError::Brake,
+        })
     }
 }

@@ -1,13 +1,17 @@
 //! The board-independent servo loop: sample encoders → estimate velocity → controller step →
-//! motor outputs, with fault latching, a deadline and the start-up stability gate.
+//! motor outputs → supervisor, with fault latching, reactions that stop the arm, a deadline
+//! and the start-up stability gate.
 
 use crate::encoders::{Encoders, Error as _};
 use crate::fault::{ArmError, ConfigureError, Fault, SampleError};
 use crate::motor::MotorCommand;
 use crate::motors::{Error as _, Motors};
+use crate::supervision::{fault_of, Supervised, Supervision};
 use crate::timing::TaskTimer;
 use crate::velocity::TrackingObserver;
+use controller_core::model::trig::JointTrig;
 use controller_core::stability::{check_sampled_data, ActuationDelay, JointRange, SampledDataReport};
+use controller_core::supervision::{Event, EventKind, ReactionInput, SensorFault, Supervisor, TickInput};
 use controller_core::{
     ConfigError, Controller, ControllerConfig, DesiredSample, DynamicParameters, Flags, Joint, NullSpace,
     ParameterLaw, ParameterVector, StepOutput, Trajectory, TrajectoryClock,
@@ -76,6 +80,8 @@ pub struct ServoConfig {
     /// Latch [`Fault::Stalled`] when a joint's torque sits at its limit while it does not
     /// move (`None` disables).
     pub stall: Option<StallCheck>,
+    /// The model-based supervisor and its reactions (`None`: none; the other checks stay).
+    pub supervision: Option<Supervision>,
 }
 
 /// Where the loop is.
@@ -153,6 +159,9 @@ pub struct Counters {
     pub dropped_frames: u32,
     /// Faults latched.
     pub faults: u32,
+    /// Supervisor events (those that latched a fault and those that did not, such as a
+    /// load change).
+    pub events: u32,
 }
 
 /// The servo loop over encoders `E`, motors `M`, the controller's parameter law `L` and
@@ -163,8 +172,8 @@ pub struct ServoLoop<E, M, L, N, R> {
     encoders: E,
     motors: M,
     config: ServoConfig,
+    /// Per joint: θ̇ from the angles; each also holds the joint's last good angle.
     observers: [TrackingObserver; 3],
-    angles: [f32; 3],
     bad_frames: [u8; 3],
     stall_ticks: [u32; 3],
     /// Some stall count is running (checked on every tick until it is not).
@@ -179,6 +188,9 @@ pub struct ServoLoop<E, M, L, N, R> {
     counters: Counters,
     /// The last tick's report, written in place (returning it by value costs a copy).
     report: TickReport,
+    supervision: Option<Supervised>,
+    /// The supervisor's last event.
+    last_event: Option<Event>,
 }
 
 /// One joint's sample: a good frame updates the angle and the observer; a bad one, or a
@@ -188,17 +200,15 @@ pub struct ServoLoop<E, M, L, N, R> {
 #[inline(always)]
 fn sample_joint<X: crate::encoders::Error>(
     read: Result<f32, X>,
-    angle: &mut f32,
     observer: &mut TrackingObserver,
     bad: &mut u8,
     max_step: f32,
 ) -> (f32, Option<SampleError>) {
     let error = match read {
         Ok(a) => {
-            let jump = (a - *angle).abs();
+            let jump = (a - observer.measured()).abs();
             // The common case is one compare; after dropped frames the joint had longer.
             if jump <= max_step || jump <= max_step * f32::from(bad.saturating_add(1)) {
-                *angle = a;
                 *bad = 0;
                 return (observer.update(a), None);
             }
@@ -273,12 +283,19 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
         {
             return Err(ConfigureError::Limits);
         }
+        let supervision = match &config.supervision {
+            Some(s) => Some(Supervised::new(s, &config.controller).map_err(ConfigureError::Supervision)?),
+            None => None,
+        };
         encoders.check_config().map_err(ConfigureError::Encoder)?;
         motors.check_config().map_err(ConfigureError::Motor)?;
-        motors.disable().map_err(|e| ConfigureError::SafeState {
-            joint: e.joint,
-            output: e.error.kind(),
-        })?;
+        let disabled = motors.disable();
+        disabled
+            .and(motors.set_brake(true))
+            .map_err(|e| ConfigureError::SafeState {
+                joint: e.joint,
+                output: e.error.kind(),
+            })?;
         let clock = TrajectoryClock::new(
             clock_period(config.controller.sample_period),
             trajectory.recurrence(),
@@ -290,7 +307,6 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
             motors,
             config,
             observers: [observer; 3],
-            angles: [0.0; 3],
             bad_frames: [0; 3],
             stall_ticks: [0; 3],
             stalling: false,
@@ -301,6 +317,8 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
             timer: TaskTimer::default(),
             counters: Counters::default(),
             report: TickReport::EMPTY,
+            supervision,
+            last_event: None,
         })
     }
 
@@ -343,20 +361,21 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
                 }
                 angle = target;
             }
-            if let (Some(slot), Some(obs)) = (
-                self.angles.get_mut(joint.index()),
-                self.observers.get_mut(joint.index()),
-            ) {
-                *slot = angle;
+            if let Some(obs) = self.observers.get_mut(joint.index()) {
                 obs.reset(angle);
             }
         }
-        if let Err(e) = self.motors.enable() {
-            let _ = self.motors.disable();
+        // Drives on (holding zero torque), then the brake released.
+        if let Err(e) = self.motors.enable().and_then(|()| self.motors.set_brake(false)) {
+            self.safe_state();
             return Err(ArmError::Motor {
                 joint: e.joint,
                 output: e.error.kind(),
             });
+        }
+        let angles = self.angles();
+        if let Some(s) = self.supervision.as_mut() {
+            s.restart(angles);
         }
         self.bad_frames = [0; 3];
         self.stall_ticks = [0; 3];
@@ -366,17 +385,28 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
         Ok(report)
     }
 
-    /// Outputs safe, state [`State::Disarmed`] (a latched fault stays latched).
+    /// Outputs safe (a running reaction ends there), state [`State::Disarmed`] (a latched
+    /// fault stays latched).
     pub fn disarm(&mut self) {
-        let _ = self.motors.disable();
+        self.safe_state();
         if self.state == State::Armed {
             self.state = State::Disarmed;
         }
     }
 
-    /// Latches `fault`: outputs safe at once.
-    pub fn trip(&mut self, fault: Fault) {
+    /// The safe state, Stop0: drives disabled (duty 0, enable low), brake engaged; nothing
+    /// runs or is supervised any more. Every write is tried.
+    fn safe_state(&mut self) {
         let _ = self.motors.disable();
+        let _ = self.motors.set_brake(true);
+        if let Some(s) = self.supervision.as_mut() {
+            s.stop();
+        }
+    }
+
+    /// Latches `fault`: outputs safe at once (Stop0, also ending any reaction).
+    pub fn trip(&mut self, fault: Fault) {
+        self.safe_state();
         if !matches!(self.state, State::Faulted(_)) {
             self.counters.faults = self.counters.faults.wrapping_add(1);
             #[cfg(feature = "defmt")]
@@ -394,13 +424,39 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
     }
 
     /// Clears a latched fault (returning it); the loop is then disarmed and must be armed
-    /// again, which reruns every start-up check.
+    /// again, which reruns every start-up check. A reaction still running (a Stop2 or the
+    /// reflex holding the arm) ends in the safe state.
     pub fn clear_fault(&mut self) -> Option<Fault> {
         let f = self.fault();
         if f.is_some() {
+            if self.reacting() {
+                self.safe_state();
+            }
             self.state = State::Disarmed;
         }
         f
+    }
+
+    /// A reaction drives the motors (the loop is [`State::Faulted`] meanwhile): a controlled
+    /// stop decelerating or holding, or the collision reflex.
+    pub fn reacting(&self) -> bool {
+        self.supervision.as_ref().is_some_and(|s| s.reacting)
+    }
+
+    /// The supervisor (its residual, its load estimate), if the loop has one.
+    pub fn supervisor(&self) -> Option<&Supervisor<f32>> {
+        self.supervision.as_ref().map(|s| &s.supervisor)
+    }
+
+    /// The supervisor's residual change d = r_f − baseline of the last tick it ran (what its
+    /// thresholds judge), N·m.
+    pub fn residual_change(&self) -> Option<[f32; 3]> {
+        self.supervision.as_ref().map(|s| s.change)
+    }
+
+    /// The supervisor's last event, if any (a fault, or a load change that latched none).
+    pub fn last_event(&self) -> Option<Event> {
+        self.last_event
     }
 
     /// Disarmed, armed or faulted.
@@ -489,7 +545,7 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
 
     /// The last good joint angles, rad.
     pub fn angles(&self) -> [f32; 3] {
-        self.angles
+        self.observers.map(|o| o.measured())
     }
 
     /// Sets φ̂ (see [`Controller::set_parameters`]).
@@ -569,6 +625,121 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
         }
     }
 
+    /// A supervisor event: its reaction starts (or escalates the running one); unless that
+    /// is `Continue` (a load change, by default), its fault latches now and the reaction
+    /// drives the motors from the next tick — at once if it is Stop0.
+    #[cold]
+    #[inline(never)]
+    fn on_event(
+        &mut self,
+        event: Event,
+        trig: &JointTrig<f32>,
+        theta: &Vector3<f32>,
+        theta_dot: &Vector3<f32>,
+    ) {
+        self.counters.events = self.counters.events.wrapping_add(1);
+        self.last_event = Some(event);
+        #[cfg(feature = "defmt")]
+        defmt::warn!("supervisor: {}", event);
+        let Some(s) = self.supervision.as_mut() else {
+            return;
+        };
+        let input = ReactionInput {
+            trig,
+            position: theta,
+            velocity: theta_dot,
+            parameters: &s.model,
+            change: &s.change,
+        };
+        let before = *s.reactions.active();
+        s.reactions.on_event(&event, &input);
+        let drive_fault = event.kind == EventKind::SensorInconsistent(SensorFault::TorqueMismatch);
+        let stop0 = drive_fault && s.stop0_on_torque_mismatch;
+        if !(s.reactions.is_active() || stop0) {
+            return;
+        }
+        s.reacting = true;
+        let off = s.reactions.is_off() || stop0;
+        // The fault latched names what the arm is doing now: the event that started the
+        // reaction, or one that escalated it (a frozen sensor found after the collision its
+        // freezing looked like, say).
+        let escalated = *s.reactions.active() != before || stop0;
+        if self.state == State::Armed || escalated {
+            let fault = fault_of(&event);
+            self.state = State::Faulted(fault);
+            self.counters.faults = self.counters.faults.wrapping_add(1);
+            #[cfg(feature = "defmt")]
+            defmt::error!("servo fault {=u16:#x}: {}", fault.code(), fault);
+        }
+        if off {
+            self.safe_state();
+        }
+    }
+
+    /// One tick of the running reaction: sample, its command to the drives and the brake,
+    /// the supervisor while the drives deliver (a later event escalates); the drives off and
+    /// the brake engaged when it ends. Any other fault (an encoder lost, an output that
+    /// fails) is Stop0.
+    #[inline(never)]
+    fn react(&mut self) -> Inactive {
+        let (theta, theta_dot, dropped) = match self.sample() {
+            Ok(sampled) => sampled,
+            Err(inactive) => return inactive,
+        };
+        let trig = JointTrig::new(&theta);
+        let Some(s) = self.supervision.as_mut() else {
+            return self.inactive();
+        };
+        let input = ReactionInput {
+            trig: &trig,
+            position: &theta,
+            velocity: &theta_dot,
+            parameters: &s.model,
+            change: &s.change,
+        };
+        let command = match s.reactions.tick(&input) {
+            Some(c) if c.drive_enabled => c,
+            _ => {
+                self.safe_state();
+                return self.inactive();
+            }
+        };
+        let applied = match self.motors.apply(&command.torque, &theta_dot) {
+            Ok([c1, c2, c3]) => Vector3::new(c1.torque, c2.torque, c3.torque),
+            Err(e) => {
+                return self.fail(Fault::MotorOutput {
+                    joint: e.joint,
+                    output: e.error.kind(),
+                })
+            }
+        };
+        if let Err(e) = self.motors.set_brake(command.brake) {
+            return self.fail(Fault::MotorOutput {
+                joint: e.joint,
+                output: e.error.kind(),
+            });
+        }
+        let Some(s) = self.supervision.as_mut() else {
+            return self.inactive();
+        };
+        let velocity = s.velocity(&theta, dropped);
+        s.watching &= !command.brake;
+        if s.watching {
+            let seen = s.supervisor.tick(&TickInput {
+                trig: &trig,
+                position: &theta,
+                velocity: &velocity,
+                applied_torque: &applied,
+                parameters: &s.model,
+            });
+            s.change = seen.change;
+            if let Some(event) = seen.event {
+                self.on_event(event, &trig, &theta, &theta_dot);
+            }
+        }
+        self.inactive()
+    }
+
     fn inactive(&self) -> Inactive {
         match self.state {
             State::Faulted(f) => Inactive::Faulted(f),
@@ -610,29 +781,45 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
         &self.report
     }
 
-    /// One servo period: sample, estimate, step, write the outputs. The report is the loop's
-    /// own (written in place; `.copied()` to keep it past the next call).
-    pub fn tick(&mut self) -> Result<&TickReport, Inactive> {
-        if self.state != State::Armed {
-            return Err(self.inactive());
-        }
+    /// Samples the three encoders: θ, θ̇ and the joints whose frame was dropped (bit j for
+    /// joint j); latches [`Fault::EncoderLost`] on too many bad frames in a row.
+    #[inline(always)]
+    fn sample(&mut self) -> Result<(Vector3<f32>, Vector3<f32>, u8), Inactive> {
         let max_step = self.max_step;
-        let [a1, a2, a3] = &mut self.angles;
         let [o1, o2, o3] = &mut self.observers;
         let [b1, b2, b3] = &mut self.bad_frames;
-        let (w1, e1) = sample_joint(self.encoders.read(Joint::First), a1, o1, b1, max_step);
-        let (w2, e2) = sample_joint(self.encoders.read(Joint::Second), a2, o2, b2, max_step);
-        let (w3, e3) = sample_joint(self.encoders.read(Joint::Third), a3, o3, b3, max_step);
+        let (w1, e1) = sample_joint(self.encoders.read(Joint::First), o1, b1, max_step);
+        let (w2, e2) = sample_joint(self.encoders.read(Joint::Second), o2, b2, max_step);
+        let (w3, e3) = sample_joint(self.encoders.read(Joint::Third), o3, b3, max_step);
         let dropped = if e1.is_some() | e2.is_some() | e3.is_some() {
             self.count_dropped([e1, e2, e3])?
         } else {
             0
         };
-        let theta = Vector3::from(self.angles);
-        let theta_dot = Vector3::new(w1, w2, w3);
+        let [o1, o2, o3] = &self.observers;
+        let theta = Vector3::new(o1.measured(), o2.measured(), o3.measured());
+        Ok((theta, Vector3::new(w1, w2, w3), dropped))
+    }
+
+    /// One servo period: sample, estimate, step, write the outputs, supervise. The report is
+    /// the loop's own (written in place; `.copied()` to keep it past the next call). While a
+    /// reaction runs (see [`Self::reacting`]) the tick runs it instead of the controller and
+    /// returns `Err(Inactive::Faulted(..))`.
+    pub fn tick(&mut self) -> Result<&TickReport, Inactive> {
+        if self.state != State::Armed {
+            if self.reacting() {
+                return Err(self.react());
+            }
+            return Err(self.inactive());
+        }
+        let (theta, theta_dot, dropped) = self.sample()?;
+        let trig = JointTrig::new(&theta);
         let time = self.clock.time_f32();
         let desired = self.trajectory.sample(time);
-        let out: StepOutput<f32> = match self.controller.step(&theta, &theta_dot, &desired) {
+        let out: StepOutput<f32> = match self
+            .controller
+            .step_with_trig(&trig, &theta, &theta_dot, &desired)
+        {
             Ok(o) => o,
             Err(e) => return Err(self.fail(Fault::Controller(e))),
         };
@@ -655,6 +842,21 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
                 }))
             }
         };
+        if let Some(s) = self.supervision.as_mut() {
+            let [c1, c2, c3] = &commands;
+            let velocity = s.velocity(&theta, dropped);
+            let seen = s.supervisor.tick(&TickInput {
+                trig: &trig,
+                position: &theta,
+                velocity: &velocity,
+                applied_torque: &Vector3::new(c1.torque, c2.torque, c3.torque),
+                parameters: &s.model,
+            });
+            s.change = seen.change;
+            if let Some(event) = seen.event {
+                self.on_event(event, &trig, &theta, &theta_dot);
+            }
+        }
         let ticks = self.clock.ticks();
         self.clock.advance();
         self.counters.steps = self.counters.steps.wrapping_add(1);

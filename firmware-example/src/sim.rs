@@ -40,9 +40,12 @@ pub struct Injection {
     pub corrupt: u32,
     /// The counts a corrupt answer is off by.
     pub corrupt_offset: i16,
-    /// While set, every angle answer repeats the count of the moment it was set (valid
-    /// frames, frozen angle: a magnet slipped on its shaft, a sensor stuck).
+    /// While set, every angle answer repeats the count of the moment it was set, noise
+    /// still added (valid frames, frozen angle: a magnet slipped on its shaft).
     pub stuck: bool,
+    /// While set, every angle answer repeats the last one bit for bit, noise included (a
+    /// sensor whose output stopped updating: a stuck register, a DMA that stopped).
+    pub frozen: bool,
 }
 
 /// A fake AS5047P: answers each command in the next frame with the quantised angle of a
@@ -60,6 +63,8 @@ pub struct SimEncoder {
     pub noise_counts: u16,
     noise_state: u32,
     stuck_at: Option<u16>,
+    /// The count of the last angle answer.
+    last_counts: Option<u16>,
 }
 
 impl SimEncoder {
@@ -94,8 +99,18 @@ impl SimEncoder {
         (x % span) as i32 - i32::from(self.noise_counts)
     }
 
-    /// The count an angle answer carries now: quantised angle, noise, injected corruption.
+    /// The count an angle answer carries now: quantised angle, noise, injected corruption;
+    /// the last one again while frozen.
     fn answer_counts(&mut self) -> u16 {
+        if let (true, Some(c)) = (self.inject.frozen, self.last_counts) {
+            return c;
+        }
+        let c = self.fresh_counts();
+        self.last_counts = Some(c);
+        c
+    }
+
+    fn fresh_counts(&mut self) -> u16 {
         let true_counts = match (self.inject.stuck, self.stuck_at) {
             (true, Some(c)) => c,
             (true, None) => {
@@ -305,6 +320,11 @@ pub struct Rig<T: Real> {
     pub shaft_offsets: [f32; 3],
     /// RK4 steps per servo period.
     pub substeps: u32,
+    /// A holding brake (see [`Self::actuate_braked`]), if the rig has one: it holds once it
+    /// has been commanded for this many periods in a row (its engage time).
+    pub brake: Option<u32>,
+    /// Periods the brake has been commanded in a row.
+    pub brake_commanded: u32,
 }
 
 impl<T: Real> Rig<T> {
@@ -316,7 +336,37 @@ impl<T: Real> Rig<T> {
             ticks: 0,
             shaft_offsets,
             substeps,
+            brake: None,
+            brake_commanded: 0,
         }
+    }
+
+    /// `self` with a holding brake that grips `periods` servo periods after it is commanded.
+    pub fn with_brake(mut self, periods: u32) -> Self {
+        self.brake = Some(periods);
+        self
+    }
+
+    /// The brake grips (it has been commanded for its engage time).
+    pub fn braked(&self) -> bool {
+        self.brake.is_some_and(|periods| self.brake_commanded > periods)
+    }
+
+    /// [`Self::actuate`] with the holding brake commanded (`engaged`) or released: once it
+    /// grips it holds the arm still whatever the drives do (a perfect brake); released, it
+    /// lets go at once. A rig without a brake ignores `engaged`.
+    pub fn actuate_braked(&mut self, motors: &mut SimMotors, engaged: bool, dt: T) -> bool {
+        self.brake_commanded = if engaged {
+            self.brake_commanded.saturating_add(1)
+        } else {
+            0
+        };
+        if self.braked() {
+            self.state = joint_state(&self.theta(), &Vector3::zeros());
+            self.ticks = self.ticks.wrapping_add(1);
+            return true;
+        }
+        self.actuate(motors, dt)
     }
 
     /// θ now, rad.

@@ -24,7 +24,7 @@ struct Run {
 }
 
 fn setup(rate_hz: f32) -> (Servo, Rig<f64>) {
-    setup_with(rate_hz, board::motor(), 0.25 * rate_hz, board::PWM_MAX)
+    setup_with(rate_hz, board::motor(), 0.25 * rate_hz, board::PWM_MAX, true)
 }
 
 /// A drive that is nearly an ideal torque source: with R = 50 Ω the back-EMF damping
@@ -41,6 +41,7 @@ fn setup_with(
     motor: firmware_example::MotorConfig,
     velocity_bandwidth: f32,
     pwm_max: u16,
+    supervised: bool,
 ) -> (Servo, Rig<f64>) {
     let home = board::HOME;
     let rig = Rig::at_rest(
@@ -51,6 +52,15 @@ fn setup_with(
     );
     let mut config = board::servo_config(rate_hz, u32::MAX, ActuationDelay::None);
     config.velocity_bandwidth = velocity_bandwidth;
+    // These encoders have no noise: a still joint repeats its reading, which the
+    // supervisor's frozen-reading check would take for a stuck sensor (it needs noise; see
+    // tests/hil_faults.rs for the supervised runs with noise).
+    if let Some(s) = config.supervision.as_mut() {
+        s.supervisor.frozen_time = None;
+    }
+    if !supervised {
+        config.supervision = None;
+    }
     let mut servo = ServoLoop::new(
         config,
         board::adaptation(),
@@ -184,7 +194,7 @@ fn a_lost_encoder_stops_the_arm_safely() {
 #[test]
 fn the_velocity_observer_must_be_fast_enough_and_the_tracking_fault_catches_it_if_not() {
     // With an almost ideal torque drive, b = 2500 rad/s (rate/4) tracks ...
-    let (mut servo, mut rig) = setup_with(10_000.0, stiff_drive(), 2_500.0, 60_000);
+    let (mut servo, mut rig) = setup_with(10_000.0, stiff_drive(), 2_500.0, 60_000, true);
     let r = run(&mut servo, &mut rig, 20.0, |_, _| {});
     eprintln!(
         "HIL stiff drive, b = 2500 rad/s: max|e| 10-20 s = {:.3} mm",
@@ -194,8 +204,8 @@ fn the_velocity_observer_must_be_fast_enough_and_the_tracking_fault_catches_it_i
     assert!(r.max_error_10_20 < 2e-3);
     // ... but b = 500 rad/s lags the fast joint mode (K_r/λ_min(M) ≈ 2300 rad/s on the
     // circle) so much that the loop goes unstable, which the sampled-data gate (exact θ̇)
-    // cannot see; the tracking-error limit stops it.
-    let (mut servo, mut rig) = setup_with(10_000.0, stiff_drive(), 500.0, 60_000);
+    // cannot see; without the supervisor the tracking-error limit stops it ...
+    let (mut servo, mut rig) = setup_with(10_000.0, stiff_drive(), 500.0, 60_000, false);
     let r = run(&mut servo, &mut rig, 20.0, |_, _| {});
     assert_eq!(r.faults, 1);
     assert!(
@@ -203,6 +213,15 @@ fn the_velocity_observer_must_be_fast_enough_and_the_tracking_fault_catches_it_i
             r.state,
             State::Faulted(firmware_example::Fault::TrackingError { .. })
         ),
+        "{:?}",
+        r.state
+    );
+    // ... and with it, its speed limit (4 rad/s) sees the joint run away first.
+    let (mut servo, mut rig) = setup_with(10_000.0, stiff_drive(), 500.0, 60_000, true);
+    let r = run(&mut servo, &mut rig, 20.0, |_, _| {});
+    assert_eq!(r.faults, 1);
+    assert!(
+        matches!(r.state, State::Faulted(firmware_example::Fault::OverSpeed { .. })),
         "{:?}",
         r.state
     );

@@ -24,6 +24,10 @@ fn run(bandwidth: f32) -> (bool, f64) {
     m.bus_voltage = 2400.0;
     let mut config = board::servo_config(RATE_HZ, u32::MAX, ActuationDelay::None);
     config.velocity_bandwidth = bandwidth;
+    // The loop's own stability is measured here: the supervisor would stop a run near the
+    // boundary (over-speed) before the tracking error shows it, and these noise-free
+    // encoders would look frozen to it.
+    config.supervision = None;
     let mut rig = Rig::at_rest(
         Plant::<f64>::paper(),
         Vector3::from(board::HOME.map(f64::from)),

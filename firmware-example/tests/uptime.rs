@@ -30,7 +30,11 @@ fn max_error(start: u64, pose: [f32; 3]) -> f64 {
         [0.7, -2.1, 3.0],
         1,
     );
-    let config = board::servo_config(RATE_HZ as f32, u32::MAX, ActuationDelay::None);
+    let mut config = board::servo_config(RATE_HZ as f32, u32::MAX, ActuationDelay::None);
+    // Noise-free encoders: the supervisor's frozen-reading check needs sensor noise.
+    if let Some(s) = config.supervision.as_mut() {
+        s.supervisor.frozen_time = None;
+    }
     let mut servo: Servo = ServoLoop::new(
         config,
         board::adaptation(),

@@ -1,9 +1,10 @@
 //! Soak (issue 6 §4, issue 13 §1): an hour of simulated time at 10 kHz (36 million ticks) of
 //! the firmware's f32 servo loop — encoder driver, velocity observers, the adaptive
-//! controller with its sub-task, motor outputs, fault checks — on the host rig (the arm in
-//! f64, 14-bit encoders behind 30:1 with ±3 counts of noise, so θ̇ is estimated from noisy
-//! quantised angles), parameter projection on. φ̂ must stay in its box, no fault may latch,
-//! and the true arm's tracking error (against x_d in f64 at the exact time) must stay below
+//! controller with its sub-task, motor outputs, fault checks and the supervisor — on the host
+//! rig (the arm in f64, 14-bit encoders behind 30:1 with ±3 counts of noise, so θ̇ is
+//! estimated from noisy quantised angles), parameter projection on. φ̂ must stay in its box,
+//! no fault may latch, the supervisor may report no event, and the true arm's tracking error
+//! (against x_d in f64 at the exact time) must stay below
 //! a stated bound after the start-up transient. The hour crosses 2²⁴ ticks (28 min), where a
 //! clock that counts time in f32 starts to move x_d in stair-steps.
 //!
@@ -92,12 +93,17 @@ fn one_hour_at_10_khz_with_noise_and_projection() {
     assert_eq!(servo.state(), State::Armed);
     println!(
         "soak {seconds} s ({steps} ticks of the f32 servo loop): max|e| after 10 s = {:.3} mm, \
-         max|y_s| = {:.4} rad, singular/saturated ticks = {flagged}, dropped frames = {}, φ̂ = {:?}",
+         max|y_s| = {:.4} rad, singular/saturated ticks = {flagged}, dropped frames = {}, \
+         supervisor events = {}, φ̂ = {:?}",
         worst_e * 1e3,
         worst_ys,
         servo.counters().dropped_frames,
+        servo.counters().events,
         servo.controller().parameters().as_slice()
     );
+    // The board's supervisor runs in the loop (frozen-reading check on: the encoders are
+    // noisy): no event at all, not even a load change that latches nothing.
+    assert_eq!(servo.counters().events, 0, "{:?}", servo.last_event());
     assert!(
         worst_e < TRACKING_BOUND,
         "tracking error {worst_e} m exceeds {TRACKING_BOUND} m"

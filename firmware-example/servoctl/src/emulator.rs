@@ -89,7 +89,12 @@ impl Board {
             [0.7, -2.1, 3.0],
             1,
         );
-        let config = board::servo_config(RATE_HZ, u32::MAX, ActuationDelay::None);
+        let mut config = board::servo_config(RATE_HZ, u32::MAX, ActuationDelay::None);
+        // The emulated encoders have no noise: the supervisor's frozen-reading check (it
+        // needs sensor noise) would take a still joint for a stuck sensor.
+        if let Some(s) = config.supervision.as_mut() {
+            s.supervisor.frozen_time = None;
+        }
         let subtask = AnySubTask::JointTarget(JointTarget {
             joint: Joint::Second,
             target: 1.0,

@@ -81,7 +81,12 @@ impl Bench {
             joint: Joint::Second,
             target: 1.0,
         });
-        let config = board::servo_config(RATE_HZ, u32::MAX, ActuationDelay::None);
+        let mut config = board::servo_config(RATE_HZ, u32::MAX, ActuationDelay::None);
+        // Noise-free encoders: a still joint repeats its reading, which the supervisor's
+        // frozen-reading check (it needs sensor noise) would take for a stuck sensor.
+        if let Some(s) = config.supervision.as_mut() {
+            s.supervisor.frozen_time = None;
+        }
         let mut servo = ServoLoop::new(
             config,
             board::adaptation(),
