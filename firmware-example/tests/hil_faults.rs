@@ -475,7 +475,7 @@ fn assert_stop1(stop: &Stop) {
 fn no_supervisor_event_and_a_margin_of_at_least_2_on_every_threshold_with_noise() {
     // The paper's start from φ̂(0) = 0 (e(0) = 4.4 cm), 40 s with ±5 counts of encoder noise
     // on every joint: no event, and the residual change the thresholds judge stays below
-    // half of them once armed. Measured: max |change| 0.505, 0.254, 0.047 N·m against the
+    // half of them once armed. Measured: max |change| 0.505, 0.254, 0.050 N·m against the
     // board's 1.5, 0.6, 0.3 with the supervisor's own 1000 rad/s velocity estimate (the
     // controller's 2500 rad/s one gives 0.91 N·m on joint 1, see `board::supervision_for`).
     let mut h = hil(config(), NOISE);

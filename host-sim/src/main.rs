@@ -49,6 +49,33 @@ enum Command {
         /// Skip the figures (CSV and metrics only).
         #[arg(long)]
         no_figures: bool,
+        /// Also draw the arm moving as `<name>.gif`: from 0.4 s before the fault (or the
+        /// first supervisor event) to 1.1 s after, at half speed.
+        #[arg(long)]
+        animate: bool,
+    },
+    /// The supervision fault matrix: every fault on every joint, the supervisor reporting only
+    /// and with its reactions, and the fault-free runs (false alarms); writes
+    /// faults_summary.json, faults_table.md, figures and animations.
+    Faults {
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Length of the fault-free soak (supervisor on), s; 0 skips it.
+        #[arg(long, default_value_t = 3600.0)]
+        soak_seconds: f64,
+        /// When the injected faults start, s.
+        #[arg(long, default_value_t = 12.0)]
+        fault_time: f64,
+        /// Seed of the sensor noise.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Skip the animations (GIF).
+        #[arg(long)]
+        no_animate: bool,
+        /// Also copy the README's figures (PNG, GIF) into this folder (e.g. host-sim/figures).
+        #[arg(long)]
+        snapshot: Option<PathBuf>,
     },
     /// List the built-in scenarios.
     List,
@@ -119,6 +146,10 @@ enum Command {
         /// Simulated time per run, s.
         #[arg(long, default_value_t = 50.0)]
         duration: f64,
+        /// Run the supervisor in every run (handed the nominal φ) and count its events: with
+        /// no fault injected, every event is a false alarm.
+        #[arg(long)]
+        supervisor: bool,
         /// Output folder.
         #[arg(long, default_value = "out")]
         out: PathBuf,
@@ -131,6 +162,65 @@ enum Command {
         /// Repetitions (the best is reported).
         #[arg(long, default_value_t = 5)]
         repeat: usize,
+    },
+    /// Design an exciting trajectory (task-space Fourier series optimised for the regressor's
+    /// condition number within joint, speed and torque limits) and write it as a complete
+    /// scenario DIR/<name>.toml (and, with composite adaptation on, DIR/<name>-composite.toml
+    /// and DIR/<name>-composite-payload.toml with a 1 kg tip payload from half-time).
+    Excite {
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Scenario name (also the file stem).
+        #[arg(long, default_value = "excite")]
+        name: String,
+        /// Seed of the search.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Seed of the scenario's sensor noise.
+        #[arg(long, default_value_t = 1)]
+        noise_seed: u64,
+        /// Objective evaluations (each predicts the whole run).
+        #[arg(long, default_value_t = 600)]
+        evaluations: usize,
+        /// Period of the fundamental, s.
+        #[arg(long, default_value_t = 10.0)]
+        period: f64,
+        /// Length of the run, s.
+        #[arg(long, default_value_t = 60.0)]
+        duration: f64,
+        /// Do not write the composite-adaptation variant.
+        #[arg(long)]
+        without_composite: bool,
+    },
+    /// Identify φ from a log in host-sim's CSV schema (measured θ, θ̇ and τ): weighted,
+    /// Huber-robust least squares on the filtered regressor; prints each parameter with its
+    /// standard deviation and the condition number.
+    Identify {
+        /// The CSV log.
+        log: PathBuf,
+        /// Write the identified parameters here (lumped TOML: l, g, fd, beta, p, a).
+        #[arg(long)]
+        params_out: Option<PathBuf>,
+        /// Arm parameter file whose `l` and `g` to use (default: the paper's arm).
+        #[arg(long)]
+        geometry: Option<String>,
+        /// λ of the filter W(s) = λ/(s+λ), rad/s (see host-sim/IDENTIFICATION.md for the choice).
+        #[arg(long, default_value_t = 2.0)]
+        bandwidth: f64,
+        /// Half-width of the centred moving average of the measured velocity, s (0: none).
+        #[arg(long, default_value_t = 0.01)]
+        velocity_window: f64,
+    },
+    /// The measured identification chain (issue 14 §3): run `excite`, identify, validate on
+    /// fresh runs, RLS along the log; writes identification.json, IDENTIFICATION.md, a figure.
+    Identification {
+        /// Output folder.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+        /// Also write IDENTIFICATION.md and the figure into this folder (e.g. host-sim).
+        #[arg(long)]
+        snapshot: Option<PathBuf>,
     },
     /// Print M, C(θ,θ̇)θ̇, G, x and J at one state as JSON.
     Model {
@@ -165,7 +255,8 @@ fn dispatch(command: Command) -> Result<(), String> {
             scenario,
             out,
             no_figures,
-        } => commands::run::run(&scenario, &out, no_figures),
+            animate,
+        } => commands::run::run(&scenario, &out, no_figures, animate),
         Command::Stability {
             scenario,
             lo,
@@ -187,6 +278,7 @@ fn dispatch(command: Command) -> Result<(), String> {
             encoder_bits,
             rate,
             duration,
+            supervisor,
             out,
         } => {
             let spec = SweepSpec {
@@ -200,12 +292,64 @@ fn dispatch(command: Command) -> Result<(), String> {
                 encoder_bits,
                 rate_hz: rate,
                 duration,
+                supervisor,
             };
             commands::sweep::sweep(&scenario, &spec, &out)
         }
         Command::Bench { rate, repeat } => commands::bench::bench(rate, repeat),
+        Command::Faults {
+            out,
+            soak_seconds,
+            fault_time,
+            seed,
+            no_animate,
+            snapshot,
+        } => commands::faults::faults(
+            &out,
+            &commands::faults::FaultsOptions {
+                spec: host_sim::fault_matrix::MatrixSpec {
+                    fault_time,
+                    soak_seconds,
+                    seed,
+                },
+                animate: !no_animate,
+                snapshot,
+            },
+        ),
         Command::List => commands::catalog::list(),
         Command::Show { scenario } => commands::catalog::show(&scenario),
         Command::Model { params, q, qd } => commands::model::model(&params, &q, &qd),
+        Command::Excite {
+            out,
+            name,
+            seed,
+            noise_seed,
+            evaluations,
+            period,
+            duration,
+            without_composite,
+        } => host_sim::identification::commands::excite(
+            &out,
+            &name,
+            (seed, noise_seed),
+            evaluations,
+            (period, duration),
+            !without_composite,
+        ),
+        Command::Identify {
+            log,
+            params_out,
+            geometry,
+            bandwidth,
+            velocity_window,
+        } => host_sim::identification::commands::identify(
+            &log,
+            params_out.as_deref(),
+            geometry.as_deref(),
+            (bandwidth, velocity_window),
+        ),
+        Command::Identification { out, snapshot } => {
+            host_sim::identification::commands::identification(&out, snapshot.as_deref())
+        }
     }
 }

@@ -12,6 +12,8 @@ mod emulator;
 mod generated;
 mod qemu;
 mod readme;
+mod readme_faults;
+mod session;
 mod setup;
 mod test;
 
