@@ -142,8 +142,8 @@ pub fn servo_config_for(arm: &ArmConfig, rate_hz: f32, deadline: u32, delay: Act
 ///   that the change shows on joint 3 too and is read as a collision;
 /// - thresholds of 1.5, 0.6, 0.3 N·m instead of 1.0, 0.6, 0.2: joint 1's quiet residual is
 ///   0.51 N·m at 1000 rad/s (a margin of 3), and stepping the sub-task target by 0.08 rad
-///   while armed (the protocol allows it) jolts joint 3 enough for its residual to reach
-///   0.22 N·m.
+///   while armed (the protocol allows it) jolts joint 3 enough for its residual change to
+///   reach 0.20 N·m (and joint 2's to 0.54 N·m, a margin of 1.1; measured once by hand).
 ///
 /// PORTING.md, section 3.5, says how to choose these numbers for another arm.
 pub fn supervision_for(arm: &ArmConfig, rate_hz: f32) -> Supervision {

@@ -369,6 +369,12 @@ fn a_corrupt_frame_is_dropped_by_the_plausibility_check() {
         &[("deviation_m", checked), ("deviation_unchecked_m", unchecked)],
     );
     assert_eq!(u.servo.counters().dropped_frames, 0);
+    // The supervisor is the second line: it reads the jump as a sudden torque and stops.
+    assert!(
+        matches!(u.servo.fault(), Some(Fault::Collision { .. })),
+        "{:?}",
+        u.servo.fault()
+    );
     assert!(checked < 30e-6, "{checked} m");
     assert!(unchecked > 10e-3, "{unchecked} m");
 }

@@ -415,7 +415,7 @@ pub fn hil_faults(i: &Inputs, _: &str) -> Result<String, String> {
         h("dropped_frames", "deviation_0_1_s_m")? * 1e6
     );
     s += &format!(
-        "| corrupt frame | one valid-parity frame 8000 counts off | dropped by the plausibility check (jump > `max_joint_speed`·T); within 30 µm of a fault-free run | {:.0} µm ({:.1} mm with the check off) |\n",
+        "| corrupt frame | one valid-parity frame 8000 counts off | dropped by the plausibility check (jump > `max_joint_speed`·T); within 30 µm of a fault-free run; with the check off the supervisor stops the arm (`Collision`) | {:.0} µm ({:.0} mm from the fault-free arm with the check off: stopped) |\n",
         h("corrupt_frame", "deviation_m")? * 1e6,
         h("corrupt_frame", "deviation_unchecked_m")? * 1e3
     );
@@ -424,31 +424,98 @@ pub fn hil_faults(i: &Inputs, _: &str) -> Result<String, String> {
         h("encoder_jumps", "ticks")?,
         h("encoder_jumps", "seconds")? * 1e3
     );
-    s += "| N consecutive bad frames | parity / error flag / SPI errors | `EncoderLost`, safe state (zero torque, drivers disabled) | `tests/servo_faults.rs` |\n";
+    s += "| N consecutive bad frames | parity / error flag / SPI errors | `EncoderLost`, safe state (zero torque, drivers disabled, brake) | `tests/servo_faults.rs` |\n";
     s += &format!(
-        "| stuck encoder, joint 1 / joint 3 | angle frozen at 10 s, frames valid | safe state through `Stalled` within 0.5 s / 1.3 s | {:.2} s / {:.2} s (with ±5 counts of noise, joint 1: {:.2} s); the true arm is {:.0} / {:.0} mm off by then |\n",
-        h("stuck_joint1_noise0", "safe_after_s")?,
-        h("stuck_joint3_noise0", "safe_after_s")?,
-        h("stuck_joint1_noise5", "safe_after_s")?,
-        h("stuck_joint1_noise0", "max_error_m")? * 1e3,
-        h("stuck_joint3_noise0", "max_error_m")? * 1e3
+        "| no fault (supervisor on) | ±5 counts, the paper's start from φ̂(0) = 0, {:.0} s | no event; the residual change below half of each threshold once armed | {:.0} events; max \\|change\\| {:.3} / {:.3} / {:.3} N·m against {:.2} / {:.2} / {:.2} |\n",
+        h("supervisor_quiet", "seconds")?,
+        h("supervisor_quiet", "events")?,
+        h("supervisor_quiet", "change_1")?,
+        h("supervisor_quiet", "change_2")?,
+        h("supervisor_quiet", "change_3")?,
+        h("supervisor_quiet", "threshold_1")?,
+        h("supervisor_quiet", "threshold_2")?,
+        h("supervisor_quiet", "threshold_3")?
     );
-    s += "| stuck encoder, joint 2 | same | **not detected**: the sub-task holds θ₂ still, so a frozen θ₂ looks normal | the arm drifts ≈ 0.3 m in 5 s; needs a second sensor or current sensing |\n";
+    let frozen = |f: &str, scale: f64| -> Result<String, String> {
+        let v: Result<Vec<String>, String> = (1..=3)
+            .map(|j| h(&format!("frozen_joint{j}"), f).map(|x| format!("{:.1}", x * scale)))
+            .collect();
+        Ok(v?.join(" / "))
+    };
     s += &format!(
-        "| payload step | 1 kg point mass at the tip at 25 s | ‖e‖ < 5 mm, back within 1 mm in 2.5 s, < 0.5 mm over 30–35 s | {:.2} mm, {:.2} s, {:.2} mm |\n",
+        "| stuck encoder (reading frozen), joint 1 / 2 / 3 | from 12 s the encoder repeats its last frame, noise included | `EncoderLost {{ last: Frozen }}` on that joint, the true tip < 20 mm off the path then; Stop1 without that sensor, brake, off | found after {} ms; tip {} mm off |\n",
+        frozen("detected_s", 1e3)?,
+        frozen("tip_deviation_m", 1e3)?
+    );
+    s += &format!(
+        "| slipped magnet (angle frozen, noise goes on), joint 1 / joint 3 | from 12 s | stopped within 0.5 s | joint 1: `Stalled` after {:.2} s (a load change reported after {:.1} ms); joint 3: `Collision`, stopped after {:.1} ms |\n",
+        h("slipped_joint1", "stopped_s")?,
+        h("slipped_joint1", "first_event_s")? * 1e3,
+        h("slipped_joint3", "stopped_s")? * 1e3
+    );
+    s += &format!(
+        "| slipped magnet, joint 2 | same | **not detected**: the sub-task holds θ₂ still, so its velocity estimate does not change, and the residual's baseline follows the slowly growing model error | the tip {:.0} mm off the path within 3 s; needs a second sensor or current sensing |\n",
+        h("slipped_joint2", "drift_3_s_m")? * 1e3
+    );
+    s += &format!(
+        "| wall (10⁴ N/m, 50 N·s/m) met at 0.1 m/s | from 12 s, X = 0.49 m | `Collision` < 20 ms after contact; with the reflex a peak force ≥ 3× lower than unsupervised | {:.1} ms; {:.1} N with the reflex, {:.1} N unsupervised |\n",
+        h("wall", "latency_s")? * 1e3,
+        h("wall", "peak_force_n")?,
+        h("wall", "peak_force_unsupervised_n")?
+    );
+    s += &format!(
+        "| external force | 20 N along −X at the tip for 0.1 s from 12.5 s | `Collision` < 20 ms | {:.1} ms |\n",
+        h("push", "latency_s")? * 1e3
+    );
+    let loss = |f: &str, scale: f64| -> Result<String, String> {
+        let v: Result<Vec<String>, String> = (1..=3)
+            .map(|j| h(&format!("torque_loss_joint{j}"), f).map(|x| format!("{:.1}", x * scale)))
+            .collect();
+        Ok(v?.join(" / "))
+    };
+    s += &format!(
+        "| torque loss to 30 %, joint 1 / 2 / 3 | from 12 s the drive delivers 30 % | `TorqueMismatch` on that joint < 100 ms; Stop0 (drives off, brake), the tip falling < 10 mm | {} ms; tip fell {} mm |\n",
+        loss("latency_s", 1e3)?,
+        loss("tip_fall_m", 1e3)?
+    );
+    for (key, what, how) in [
+        (
+            "joint_limit",
+            "joint limit",
+            "θ₃ ≥ 0.85 rad (the circle goes down to 0.75)",
+        ),
+        (
+            "over_speed",
+            "over-speed",
+            "\\|θ̇₂\\| ≤ 1 rad/s (the start from φ̂(0) = 0 swings θ₂ at 2.3)",
+        ),
+    ] {
+        s += &format!(
+            "| {what} | {how} | Stop1: at rest < 1 s, \\|τ\\| within the drive's limit, the tip falling < 10 mm, then brake and off | event at {:.3} s; at rest {:.2} s after; peak \\|τ\\| {:.1} N·m; tip fell {:.2} mm |\n",
+            h(key, "at_s")?,
+            h(key, "rest_s")?,
+            h(key, "peak_torque_nm")?,
+            h(key, "tip_fall_m")? * 1e3
+        );
+    }
+    s += &format!(
+        "| payload step | 1 kg point mass at the tip at 25 s | ‖e‖ < 5 mm, back within 1 mm in 2.5 s, < 0.5 mm over 30–35 s; with ±5 counts, supervised: one `LoadChange` (not a collision), no fault, the load taken in within 0.2 kg | {:.2} mm, {:.2} s, {:.2} mm; `LoadChange` after {:.1} ms, {:.3} kg |\n",
         h("payload", "peak_m")? * 1e3,
         h("payload", "back_within_1_mm_s")?,
-        h("payload", "max_error_30_35_s_m")? * 1e3
+        h("payload", "max_error_30_35_s_m")? * 1e3,
+        h("payload_supervised", "latency_s")? * 1e3,
+        h("payload_supervised", "load_kg")?
     );
     s += &format!(
-        "| torque-limit hit | joint 1's drive current limit at 8 A (24 N·m, below the holding torque) for 200 ms | clipped, never above 8 A, no fault; < 2 mm from 16 s, within 1 mm within 6 s | {:.1} mm peak, {:.2} mm after 16 s, back within 1 mm {:.2} s after ({:.0} of 2000 ticks clipped) |\n",
+        "| torque-limit hit | joint 1's drive current limit at 8 A (24 N·m, below the holding torque) for 200 ms | unsupervised: clipped, never above 8 A, no fault; < 2 mm from 16 s, within 1 mm within 6 s. Supervised: no event during the clip | {:.1} mm peak, {:.2} mm after 16 s, back within 1 mm {:.2} s after ({:.0} of 2000 ticks clipped); supervised: `TorqueMismatch` on joint 1 {:.1} ms after the recovery (Stop0) |\n",
         h("current_limit", "peak_m")? * 1e3,
         h("current_limit", "max_error_after_16_s_m")? * 1e3,
         h("current_limit", "back_within_1_mm_s")?,
-        h("current_limit", "ticks_clipped")?
+        h("current_limit", "ticks_clipped")?,
+        h("current_limit", "supervised_event_after_recovery_s")? * 1e3
     );
     s += "| missed deadline | the step takes longer than the deadline | outputs safe in the same tick, `DeadlineMissed` latched | same tick |\n";
     s += "| controller error / motor write error | non-finite input, failed PWM write | safe state, fault latched, re-arm required | `tests/servo_faults.rs` |\n";
-    s += "| tracking error > 10 cm | an unstable drive (velocity observer at 500 rad/s) | `TrackingError` fault, safe state | `tests/hil.rs` |\n";
+    s += "| tracking error > 10 cm | an unstable drive (velocity observer at 500 rad/s) | `TrackingError` fault, safe state (with the supervisor: `OverSpeed` first) | `tests/hil.rs` |\n";
     Ok(s)
 }
