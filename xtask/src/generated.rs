@@ -612,24 +612,60 @@ mod tests {
             ),
             ("encoder_jumps", r#"{"ticks": 5, "seconds": 5e-4}"#),
             (
-                "stuck_joint1_noise0",
-                r#"{"safe_after_s": 0.397, "max_error_m": 0.56}"#,
+                "supervisor_quiet",
+                r#"{"events": 0, "seconds": 40, "change_1": 0.5, "change_2": 0.25, "change_3": 0.05, "threshold_1": 1.5, "threshold_2": 0.6, "threshold_3": 0.3}"#,
             ),
             (
-                "stuck_joint1_noise5",
-                r#"{"safe_after_s": 0.398, "max_error_m": 0.56}"#,
+                "frozen_joint1",
+                r#"{"detected_s": 0.027, "tip_deviation_m": 3.5e-4}"#,
             ),
             (
-                "stuck_joint3_noise0",
-                r#"{"safe_after_s": 1.128, "max_error_m": 0.39}"#,
+                "frozen_joint2",
+                r#"{"detected_s": 0.025, "tip_deviation_m": 1.1e-4}"#,
             ),
+            (
+                "frozen_joint3",
+                r#"{"detected_s": 0.029, "tip_deviation_m": 2.0e-3}"#,
+            ),
+            (
+                "slipped_joint1",
+                r#"{"first_event_s": 0.0034, "stopped_s": 0.28}"#,
+            ),
+            ("slipped_joint3", r#"{"stopped_s": 0.0037}"#),
+            ("slipped_joint2", r#"{"drift_3_s_m": 0.045}"#),
+            (
+                "wall",
+                r#"{"latency_s": 0.0093, "peak_force_n": 9.8, "peak_force_unsupervised_n": 151.1}"#,
+            ),
+            ("push", r#"{"latency_s": 0.0058}"#),
+            (
+                "torque_loss_joint1",
+                r#"{"latency_s": 0.0067, "tip_fall_m": 4.7e-3}"#,
+            ),
+            (
+                "torque_loss_joint2",
+                r#"{"latency_s": 0.0075, "tip_fall_m": 3.1e-3}"#,
+            ),
+            (
+                "torque_loss_joint3",
+                r#"{"latency_s": 0.0101, "tip_fall_m": 3.2e-3}"#,
+            ),
+            (
+                "joint_limit",
+                r#"{"at_s": 6.3, "rest_s": 0.37, "peak_torque_nm": 32.9, "tip_fall_m": 1.9e-3}"#,
+            ),
+            (
+                "over_speed",
+                r#"{"at_s": 0.004, "rest_s": 0.57, "peak_torque_nm": 34.3, "tip_fall_m": 0.0}"#,
+            ),
+            ("payload_supervised", r#"{"latency_s": 0.0133, "load_kg": 1.004}"#),
             (
                 "payload",
                 r#"{"peak_m": 3.7e-3, "back_within_1_mm_s": 1.68, "max_error_30_35_s_m": 1.2e-4}"#,
             ),
             (
                 "current_limit",
-                r#"{"ticks_clipped": 1999, "peak_m": 3.71e-2, "max_error_after_16_s_m": 1.0e-3, "back_within_1_mm_s": 4.77}"#,
+                r#"{"ticks_clipped": 1999, "peak_m": 3.71e-2, "max_error_after_16_s_m": 1.0e-3, "back_within_1_mm_s": 4.77, "supervised_event_after_recovery_s": 0.0037}"#,
             ),
         ] {
             inputs.hil.insert(test.into(), serde_json::from_str(v).unwrap());

@@ -6,6 +6,10 @@
 //! is deterministic), decodes its defmt output with `defmt-print`, and ends with
 //! `qemu closed loop: max|e| 10-20 s = <value> mm, faults = <n>`. `--start-time S` starts
 //! the loop's trajectory clock at S seconds (passed as the semihosting command line).
+//! After the 20 s the firmware demonstrates the supervisor — a wall the tip meets, then (re-
+//! armed) a frozen encoder on joint 2 — and the last line also says what it detected:
+//! `…; wall: <fault> after <t> ms of contact; joint 2's encoder frozen: <fault> after <t> ms,
+//! tip <d> mm off the path`.
 //! Before that last line it runs the QEMU session (`session.rs`: the same firmware driven
 //! over its UART by servoctl's client) and prints its line, `qemu session: …`.
 
@@ -36,6 +40,27 @@ pub struct Outcome {
     pub isr_overruns: u64,
     pub plant_failures: u64,
     pub wall_seconds: f64,
+    /// The supervisor demonstration after the tracking run: the fault code the wall latched
+    /// (0: none), ms from the first contact, the tip's distance from the path then, mm.
+    #[serde(default)]
+    pub collision_code: u64,
+    #[serde(default)]
+    pub collision_ms: f64,
+    #[serde(default)]
+    pub collision_tip_mm: f64,
+    /// The same for joint 2's frozen encoder, from the freeze.
+    #[serde(default)]
+    pub stuck_code: u64,
+    #[serde(default)]
+    pub stuck_ms: f64,
+    #[serde(default)]
+    pub stuck_tip_mm: f64,
+    /// Events before their phase's fault, plus a refused re-arm.
+    #[serde(default)]
+    pub demo_false_alarms: u64,
+    /// The longest step of the whole run, the reactions' ticks included.
+    #[serde(default)]
+    pub demo_step_max_instr: u64,
 }
 
 fn field(line: &str, key: &str) -> Result<f64, String> {
@@ -58,6 +83,14 @@ fn parse(line: &str) -> Result<Outcome, String> {
         isr_overruns: n("isr_overruns")?,
         plant_failures: n("plant_failures")?,
         wall_seconds: 0.0,
+        collision_code: n("collision_code")?,
+        collision_ms: field(line, "collision_ms")?,
+        collision_tip_mm: field(line, "collision_tip_mm")?,
+        stuck_code: n("stuck_code")?,
+        stuck_ms: field(line, "stuck_ms")?,
+        stuck_tip_mm: field(line, "stuck_tip_mm")?,
+        demo_false_alarms: n("demo_false_alarms")?,
+        demo_step_max_instr: n("demo_step_max_instr")?,
     })
 }
 
@@ -167,9 +200,36 @@ pub fn outcome_path() -> std::path::PathBuf {
 
 fn summary(o: &Outcome) -> String {
     format!(
-        "qemu closed loop: max|e| 10-20 s = {:.3} mm, faults = {}",
-        o.max_error_mm, o.faults
+        "qemu closed loop: max|e| 10-20 s = {:.3} mm, faults = {}; wall: {:#06x} after {:.1} ms of contact; \
+         joint 2's encoder frozen: {:#06x} after {:.1} ms, tip {:.2} mm off the path",
+        o.max_error_mm, o.faults, o.collision_code, o.collision_ms, o.stuck_code, o.stuck_ms, o.stuck_tip_mm
     )
+}
+
+/// The bounds of issue 11 §4 the demonstration checks: the wall is a collision within
+/// 20 ms of contact, the frozen encoder is found on joint 2 with the tip < 20 mm off the
+/// path, and nothing fires before its fault.
+pub fn demo_problems(o: &Outcome) -> Vec<String> {
+    let mut p = Vec::new();
+    if o.collision_code >> 8 != 0x07 || o.collision_ms.is_nan() || o.collision_ms >= 20.0 {
+        p.push(format!(
+            "wall: fault {:#06x} after {} ms (a collision within 20 ms expected)",
+            o.collision_code, o.collision_ms
+        ));
+    }
+    if o.stuck_code != 0x0101 || o.stuck_tip_mm.is_nan() || o.stuck_tip_mm >= 20.0 {
+        p.push(format!(
+            "frozen encoder: fault {:#06x}, tip {} mm off (0x0101 with the tip < 20 mm expected)",
+            o.stuck_code, o.stuck_tip_mm
+        ));
+    }
+    if o.demo_false_alarms != 0 {
+        p.push(format!(
+            "{} supervisor events before their fault",
+            o.demo_false_alarms
+        ));
+    }
+    p
 }
 
 pub fn run(args: &[String]) -> Result<(), String> {
@@ -264,6 +324,7 @@ pub fn check_in_test() -> Result<Outcome, String> {
     if o.steps != 200_000 {
         problems.push(format!("{} steps instead of 200000", o.steps));
     }
+    problems.extend(demo_problems(&o));
     if o.isr_overruns != 0 || o.plant_failures != 0 {
         problems.push(format!(
             "simulation overruns {} / plant failures {}",
@@ -286,9 +347,16 @@ mod tests {
         let o = parse(
             "RESULT max_e_mm=0.2013 faults=0 dropped=3 steps=200000 step_max_instr=2980 \
              step_last_instr=2940 deadline_instr=13440 subtask_max_rad=0.00025 isr_overruns=0 \
-             plant_failures=0",
+             plant_failures=0 collision_code=1794 collision_ms=9.5 collision_tip_mm=0.3 \
+             stuck_code=257 stuck_ms=25 stuck_tip_mm=0.1 demo_false_alarms=0 demo_step_max_instr=4000",
         )
         .unwrap();
+        assert!(demo_problems(&o).is_empty());
+        let late = Outcome {
+            collision_ms: f64::NAN,
+            ..o.clone()
+        };
+        assert_eq!(demo_problems(&late).len(), 1);
         assert_eq!(
             (o.faults, o.dropped, o.steps, o.deadline_instr),
             (0, 3, 200_000, 13_440)

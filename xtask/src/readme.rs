@@ -150,16 +150,28 @@ pub fn qemu_closed_loop(i: &Inputs, _: &str) -> Result<String, String> {
     let o = qemu(i)?;
     Ok(format!(
         "Measured: `cargo xtask qemu` runs {} steps at 10 kHz (20 s of simulated time, plant in f32 on the \
-         target, one bad encoder frame injected every 1000 ticks: {} dropped, {} faults) and ends \
-         `qemu closed loop: max|e| 10-20 s = {:.3} mm, faults = {}`; the longest step took {} instructions \
-         (deadline {}). `cargo xtask test` fails unless max|e| after 10 s < {} mm, faults = 0 and every \
-         injected frame was dropped.\n",
+         target, encoders with ±5 counts of noise, one bad encoder frame injected every 1000 ticks: {} dropped, \
+         {} faults), then demonstrates the supervisor — a wall at X = 0.49 m that the tip meets at 0.1 m/s, \
+         then, re-armed at home, joint 2's encoder frozen 4 s later — and ends `qemu closed loop: max|e| \
+         10-20 s = {:.3} mm, faults = {}; wall: {:#06x} after {:.1} ms of contact; joint 2's encoder frozen: \
+         {:#06x} after {:.1} ms, tip {:.2} mm off the path` (0x0702: collision felt up to joint 3; 0x0101: \
+         joint 2's encoder, frozen). The longest step of the tracking run took {} instructions, of the whole \
+         run (the event and reaction ticks included) {} (deadline {}). `cargo xtask test` fails unless \
+         max|e| after 10 s < {} mm, faults = 0, every injected frame was dropped, the wall is a collision \
+         within 20 ms of contact, the frozen encoder is found with the tip < 20 mm off the path, and no \
+         event comes before its fault.\n",
         o.steps,
         o.dropped,
         o.faults,
         o.max_error_mm,
         o.faults,
+        o.collision_code,
+        o.collision_ms,
+        o.stuck_code,
+        o.stuck_ms,
+        o.stuck_tip_mm,
         o.step_max_instr,
+        o.demo_step_max_instr,
         o.deadline_instr,
         crate::qemu::MAX_ERROR_BOUND_MM
     ))

@@ -17,6 +17,15 @@
 //! the tick's priority. The flash is a RAM flash in a `.uninit` section, which neither the
 //! start-up code nor a QEMU `system_reset` clears: φ̂ saved before a reset loads after it.
 //!
+//! After the 20 s tracking run (which alone the tracking, fault and frame figures of the
+//! result line judge), the app demonstrates the supervisor (issue 11): a wall appears at
+//! X = 0.49 m (10⁴ N/m, 50 N·s/m), which the circling tip meets at 0.1 m/s; the collision is
+//! timed from the first contact and the reflex runs. Then the fault is cleared, the arm put
+//! back at rest at home and armed again, and 4 s later joint 2's encoder freezes (its frames
+//! repeat bit for bit); the frozen reading is timed and the tip's distance from the path
+//! measured at detection. The emulated encoders have ±5 counts of noise, as in the host HIL
+//! test (the frozen-reading check needs sensor noise).
+//!
 //! Run with `cargo xtask qemu [--start-time S]` (QEMU with `-icount`, so simulated time is
 //! instruction time and the run is deterministic). `--start-time S` reaches the firmware as
 //! the semihosting command line `start-time=S`: the trajectory clock starts at S seconds and
@@ -35,7 +44,7 @@ use core::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use firmware_example::link::Wake;
 use firmware_example::protocol::{Plan, TelemetryControl};
 use firmware_example::sim::{SimEncoders, SimMotors};
-use firmware_example::ServoLoop;
+use firmware_example::{ServoLoop, Status};
 
 /// Servo rate, Hz of simulated time.
 const RATE_HZ: u32 = 10_000;
@@ -57,6 +66,68 @@ const INJECT_EVERY: u32 = 1000;
 
 /// Ticks per `WINDOW` line of a session.
 const WINDOW_TICKS: u32 = 2500;
+
+/// Encoder noise of the emulated encoders, counts (±, uniform), as in the host HIL test.
+const ENCODER_NOISE: u16 = 5;
+/// The demonstration's wall: X of its surface (normal +X), m; stiffness, N/m; damping, N·s/m.
+const WALL_X: f32 = 0.49;
+const WALL_STIFFNESS: f32 = 1e4;
+const WALL_DAMPING: f32 = 50.0;
+/// How long the demonstration waits for contact and an event, then for the reaction, ticks.
+const WALL_TIMEOUT: u32 = 8 * RATE_HZ;
+const REACTION_TICKS: u32 = RATE_HZ / 2;
+/// Ticks after the re-arm at which joint 2's encoder freezes (past the supervisor's 2 s
+/// arming time and the start-up transient), and how long the demonstration waits for it.
+const FREEZE_AFTER: u32 = 4 * RATE_HZ;
+const FROZEN_TIMEOUT: u32 = 2 * RATE_HZ;
+
+/// One detection of the demonstration.
+#[derive(Clone, Copy)]
+pub struct Detection {
+    /// Ticks from the fault (first contact; the freeze) to the tick the event came in.
+    after: u32,
+    /// The code of the fault the event latched (0: it latched none).
+    code: u16,
+    /// The true tip's distance from the path then, m.
+    tip_error: f32,
+}
+
+/// Where the demonstration is.
+#[derive(Clone, Copy, Default, PartialEq, Eq)]
+enum Phase {
+    /// The tracking run.
+    #[default]
+    Tracking,
+    /// The wall is there; waiting for contact, the collision and its reaction.
+    Wall,
+    /// Re-armed at home; joint 2's encoder freezes at `FREEZE_AFTER`.
+    Rearmed,
+    /// Finished.
+    Done,
+}
+
+/// The supervisor demonstration after the tracking run (see the module documentation).
+#[derive(Clone, Copy, Default)]
+pub struct Demo {
+    phase: Phase,
+    /// Ticks since the phase began.
+    ticks: u32,
+    /// The status and judgement at the end of the tracking run (the result line's tracking
+    /// figures).
+    tracking: Option<(Status, Judged)>,
+    /// Supervisor events when the phase began.
+    events: u32,
+    /// Ticks into the wall phase of the first contact.
+    contact: Option<u32>,
+    collision: Option<Detection>,
+    /// Ticks into the re-armed phase at which the encoder froze.
+    frozen_at: Option<u32>,
+    stuck: Option<Detection>,
+    /// Events before the fault of their phase (before contact; before the freeze).
+    false_alarms: u32,
+    /// The re-arm was refused.
+    rearm_failed: bool,
+}
 
 type Servo = firmware_example::board::Servo<SimEncoders, SimMotors, Plan>;
 
@@ -228,6 +299,130 @@ fn exit(ok: bool) -> ! {
     }
 }
 
+/// What the tick saw at the end of one period of the demonstration.
+pub struct Seen {
+    /// The loop's status snapshot.
+    status: Status,
+    /// The tracking judgement so far.
+    judged: Judged,
+    /// The true tip, m.
+    tip: [f64; 2],
+}
+
+impl Demo {
+    /// One tick of the demonstration after the tracking run; true when it is over.
+    fn tick(
+        &mut self,
+        servo: &mut Servo,
+        rig: &mut firmware_example::sim::Rig<f32>,
+        seen: &Seen,
+        reference: &controller_core::Circle<f64>,
+        start: u64,
+        home: [f32; 3],
+    ) -> bool {
+        use controller_core::Trajectory;
+        let events = servo.counters().events;
+        let new_event = events != self.events;
+        self.events = events;
+        let code = |servo: &Servo| servo.fault().map_or(0, |f| f.code());
+        match self.phase {
+            Phase::Tracking => {
+                self.tracking = Some((seen.status, seen.judged));
+                rig.plant.faults.wall = Some(controller_core::plant::Wall {
+                    time: 0.0,
+                    point: [WALL_X, 0.0],
+                    normal: [1.0, 0.0],
+                    stiffness: WALL_STIFFNESS,
+                    damping: WALL_DAMPING,
+                });
+                self.enter(Phase::Wall);
+                defmt::info!("demonstration: a wall at X = {=f32} m", WALL_X);
+            }
+            Phase::Wall => {
+                if self.contact.is_none() && seen.tip[0] < f64::from(WALL_X) {
+                    self.contact = Some(self.ticks);
+                }
+                if new_event && self.collision.is_none() {
+                    match self.contact {
+                        Some(c) => {
+                            self.collision = Some(Detection {
+                                after: self.ticks - c,
+                                code: code(servo),
+                                tip_error: seen.judged.error_now,
+                            });
+                            self.ticks = 0;
+                        }
+                        None => self.false_alarms += 1,
+                    }
+                }
+                let reacted = self.collision.is_some() && self.ticks >= REACTION_TICKS;
+                if reacted || self.ticks >= WALL_TIMEOUT {
+                    // Back at home at rest, the wall gone, armed again, the path from its start.
+                    let _ = servo.clear_fault();
+                    *rig = firmware_example::sim::Rig::at_rest(
+                        controller_core::plant::Plant::new(
+                            firmware_example::board::ARM.geometry,
+                            firmware_example::board::ARM.parameters,
+                        ),
+                        nalgebra::Vector3::from(home),
+                        rig.shaft_offsets,
+                        rig.substeps,
+                    );
+                    rig.sense(servo.encoders_mut());
+                    if servo.arm(Some(home)).is_err() {
+                        self.rearm_failed = true;
+                        self.phase = Phase::Done;
+                        return true;
+                    }
+                    servo.set_clock(start);
+                    self.events = servo.counters().events;
+                    self.enter(Phase::Rearmed);
+                    defmt::info!("demonstration: re-armed at home; joint 2's encoder freezes in 4 s");
+                }
+            }
+            Phase::Rearmed => {
+                // The true tip against x_d at the loop's own clock (restarted at `start`).
+                let t = (start + u64::from(self.ticks)) as f64 / f64::from(RATE_HZ);
+                let t = reference.recurrence().reduce(t);
+                let x = reference.sample(t).position;
+                let error = (x - nalgebra::Vector2::new(seen.tip[0], seen.tip[1])).norm() as f32;
+                if self.ticks == FREEZE_AFTER {
+                    servo.encoders_mut().1.spi_mut().inject.frozen = true;
+                    self.frozen_at = Some(self.ticks);
+                }
+                if new_event && self.stuck.is_none() {
+                    match self.frozen_at {
+                        Some(f) => {
+                            self.stuck = Some(Detection {
+                                after: self.ticks - f,
+                                code: code(servo),
+                                tip_error: error,
+                            })
+                        }
+                        None => self.false_alarms += 1,
+                    }
+                }
+                let waited = self.frozen_at.is_some_and(|f| self.ticks >= f + FROZEN_TIMEOUT);
+                let reacted = match (self.frozen_at, self.stuck) {
+                    (Some(f), Some(d)) => self.ticks >= f + d.after + REACTION_TICKS,
+                    _ => false,
+                };
+                if reacted || waited {
+                    self.phase = Phase::Done;
+                }
+            }
+            Phase::Done => return true,
+        }
+        self.ticks += 1;
+        false
+    }
+
+    fn enter(&mut self, phase: Phase) {
+        self.phase = phase;
+        self.ticks = 0;
+    }
+}
+
 #[rtic::app(device = stm32f4xx_hal::pac, dispatchers = [SDIO, FSMC])]
 mod app {
     use super::*;
@@ -243,6 +438,7 @@ mod app {
     use firmware_example::protocol::messages::{StorageFailure, SubTaskSpec, TrajectorySpec};
     use firmware_example::protocol::plan::Path;
     use firmware_example::protocol::{CommandHandler, Direct, HandlerConfig, Link, TelemetryTap};
+    use firmware_example::sim::SimEncoder;
     use firmware_example::sim::{sim_encoders, sim_motors, Rig};
     use firmware_example::storage::ram::RamFlash;
     use firmware_example::storage::{fingerprint, FlashStore, ParameterStore};
@@ -261,11 +457,15 @@ mod app {
         judged: Judged,
         /// The session's timing window.
         window: Window,
+        /// The supervisor demonstration after the tracking run.
+        demo: Demo,
     }
 
     #[local]
     struct Local {
         rig: Rig<f32>,
+        /// Where the arm started (and is put back for the demonstration's second part).
+        home: [f32; 3],
         tick_timer: TIM2,
         step_counter: TIM5,
         /// The trajectory clock's start, ticks.
@@ -338,12 +538,16 @@ mod app {
             [0.7, -2.1, 3.0],
             1,
         );
+        let mut encoders = sim_encoders(board::encoder());
+        *encoders.0.spi_mut() = SimEncoder::new().with_noise(ENCODER_NOISE, 1);
+        *encoders.1.spi_mut() = SimEncoder::new().with_noise(ENCODER_NOISE, 2);
+        *encoders.2.spi_mut() = SimEncoder::new().with_noise(ENCODER_NOISE, 3);
         let mut servo = match ServoLoop::new(
             config,
             board::adaptation(),
             board::null_space(),
             Plan::path(Path::Circle(trajectory)),
-            sim_encoders(board::encoder()),
+            encoders,
             sim_motors(board::motor(), board::PWM_MAX),
         ) {
             Ok(s) => s,
@@ -448,9 +652,11 @@ mod app {
                 status,
                 judged: Judged::default(),
                 window: Window::default(),
+                demo: Demo::default(),
             },
             Local {
                 rig,
+                home,
                 tick_timer,
                 step_counter,
                 start,
@@ -468,7 +674,7 @@ mod app {
 
     /// The servo tick: highest priority, runs the loop and the simulated world; a telemetry
     /// sample into the queue when one is due.
-    #[task(binds = TIM2, priority = 3, local = [rig, tick_timer, step_counter, start, session, geometry, reference, samples_in, tap: TelemetryTap = TelemetryTap::new(), started: bool = false], shared = [servo, status, judged, window])]
+    #[task(binds = TIM2, priority = 3, local = [rig, home, tick_timer, step_counter, start, session, geometry, reference, samples_in, tap: TelemetryTap = TelemetryTap::new(), started: bool = false], shared = [servo, status, judged, window, demo])]
     fn servo_tick(mut cx: servo_tick::Context) {
         let l = cx.local;
         let now = || l.step_counter.cnt().read().bits();
@@ -558,8 +764,27 @@ mod app {
             let _ = report::spawn();
         }
         if !*l.session && p.ticks >= DURATION_S * RATE_HZ {
-            l.tick_timer.cr1().write(|w| w.cen().clear_bit());
-            let _ = finish::spawn();
+            let status = cx.shared.status.lock(|s| *s);
+            let done = cx.shared.demo.lock(|demo| {
+                cx.shared.servo.lock(|servo| {
+                    demo.tick(
+                        servo,
+                        l.rig,
+                        &Seen {
+                            status,
+                            judged: p,
+                            tip: [x.x, x.y],
+                        },
+                        l.reference,
+                        *l.start,
+                        *l.home,
+                    )
+                })
+            });
+            if done {
+                l.tick_timer.cr1().write(|w| w.cen().clear_bit());
+                let _ = finish::spawn();
+            }
         }
     }
 
@@ -657,17 +882,28 @@ mod app {
     }
 
     /// After the run: the result line, then exit.
-    #[task(priority = 1, shared = [status, judged])]
+    #[task(priority = 1, shared = [status, judged, demo])]
     async fn finish(mut cx: finish::Context) {
-        let p = cx.shared.judged.lock(|j| *j);
-        let s = cx.shared.status.lock(|s| *s);
+        let demo = cx.shared.demo.lock(|d| *d);
+        let overall = cx.shared.status.lock(|s| *s);
+        let Some((s, p)) = demo.tracking else {
+            defmt::error!("the tracking run did not end");
+            exit(false)
+        };
         if let firmware_example::State::Faulted(f) = s.state {
             defmt::error!("latched fault {=u16:#x}: {}", f.code(), f);
+        }
+        let ms = |d: Option<Detection>| d.map_or(f32::NAN, |d| d.after as f32 * 1e3 / RATE_HZ as f32);
+        let code = |d: Option<Detection>| d.map_or(0, |d| d.code);
+        if demo.rearm_failed {
+            defmt::error!("the demonstration's re-arm was refused");
         }
         defmt::println!(
             "RESULT max_e_mm={=f32} faults={=u32} dropped={=u32} steps={=u32} \
              step_max_instr={=u32} step_last_instr={=u32} deadline_instr={=u32} \
-             subtask_max_rad={=f32} isr_overruns={=u32} plant_failures={=u32}",
+             subtask_max_rad={=f32} isr_overruns={=u32} plant_failures={=u32} \
+             collision_code={=u16} collision_ms={=f32} collision_tip_mm={=f32} stuck_code={=u16} \
+             stuck_ms={=f32} stuck_tip_mm={=f32} demo_false_alarms={=u32} demo_step_max_instr={=u32}",
             p.max_error_after_settle * 1e3,
             s.counters.faults,
             s.counters.dropped_frames,
@@ -677,7 +913,15 @@ mod app {
             DEADLINE_INSTRUCTIONS,
             p.max_subtask_after_settle,
             p.isr_overruns,
-            p.plant_failures
+            p.plant_failures,
+            code(demo.collision),
+            ms(demo.collision),
+            demo.collision.map_or(f32::NAN, |d| d.tip_error * 1e3),
+            code(demo.stuck),
+            ms(demo.stuck),
+            demo.stuck.map_or(f32::NAN, |d| d.tip_error * 1e3),
+            demo.false_alarms + u32::from(demo.rearm_failed),
+            to_instructions(overall.timer.max)
         );
         exit(true)
     }
