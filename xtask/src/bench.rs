@@ -419,7 +419,7 @@ fn profile(
             continue;
         }
         let (e, costs) = cycles::estimate_with_costs(&s.pcs, return_to, d, &cycles::MODEL)?;
-        if f.key == "servo_loop_iteration" {
+        if f.key.starts_with("servo_loop_iteration") {
             let parts = cycles::breakdown_costs(&s.pcs, &costs, d);
             p.parts.entry(key.clone()).or_default().insert(state, parts);
         }

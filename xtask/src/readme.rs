@@ -97,6 +97,11 @@ pub fn bench_table(i: &Inputs, _: &str) -> Result<String, String> {
         cycles(r, "servo_loop_iteration"),
         goal("servo_loop_iteration")
     );
+    let (n, st) = c("servo_loop_iteration_supervised")?;
+    s += &format!(
+        "| the same with the supervisor (momentum observer, residual, limits, frozen check) | {n} | {st} B | {} | |\n",
+        cycles(r, "servo_loop_iteration_supervised")
+    );
     let adaptive = r.cycles.iter().find(|c| c.key == "adaptive_step");
     let flash = r
         .size
@@ -184,17 +189,18 @@ pub fn porting_budget(i: &Inputs, _: &str) -> Result<String, String> {
     let servo = r
         .functions
         .iter()
-        .find(|f| f.key == "servo_loop_iteration_damped")
+        .find(|f| f.key == "servo_loop_iteration_supervised_damped")
         .and_then(|f| f.cycles.clone())
         .ok_or("no cycle estimate of the servo loop")?;
     Ok(format!(
-        "**Budget.** One step (three encoders, controller, three outputs) measures at most {} instructions on \
-         the emulated Cortex-M4F (`cargo xtask qemu`, fake SPI). The bench's servo-loop iteration in the \
-         damping zone (its worst case) is estimated at {} cycles on an STM32F405 at 168 MHz running from \
+        "**Budget.** One step (three encoders, controller, three outputs, supervisor) measures at most {} \
+         instructions on the emulated Cortex-M4F while tracking (`cargo xtask qemu`, fake SPI), {} over the whole \
+         run, the supervisor's event and reaction ticks included. The bench's supervised servo-loop iteration in the \
+         damping zone (its worst case while tracking) is estimated at {} cycles on an STM32F405 at 168 MHz running from \
          flash, {} µs of computing (BENCHMARKS.md, \"Cycles on a real Cortex-M4\"; {} cycles with no fetch \
          stall), plus the SPI frames: six 16-bit frames at 5.25 MHz (the AS5047P allows 10 MHz; SPI3 on \
          APB1 gets 42/8) add about 20 µs.\n",
-        o.step_max_instr, servo.flash, servo.micros, servo.zero_wait
+        o.step_max_instr, o.demo_step_max_instr, servo.flash, servo.micros, servo.zero_wait
     ))
 }
 

@@ -69,6 +69,10 @@ struct Ctx {
     step_out: [Result<StepOutput<f32>, StepError>; 4],
     servo: Option<servo::Servo>,
     servo_out: Option<servo::TickResult>,
+    /// The supervised run's (its own field: with the same one the two wrappers would be the
+    /// same code, which the linker folds into one symbol, and the profile could not tell them
+    /// apart).
+    supervised_out: Option<servo::TickResult>,
     /// The supervision cases, one field each (so that each wrapper is its own code).
     supervisor_quiet: SupervisorBench<f32>,
     supervisor_arming: SupervisorBench<f32>,
@@ -212,12 +216,23 @@ bench_step!(bench_adaptive_step, adaptive, 2);
 bench_step!(bench_adaptive_step_no_subtask, adaptive_no_subtask, 3);
 
 bench_fn!(
-    /// One whole servo-loop iteration of firmware-example (`ServoLoop::tick_timed`). The loop
-    /// writes its report in place (a telemetry task reads it by reference on the ticks it
-    /// sends one); the wrapper keeps only whether the tick ran the controller.
+    /// One whole servo-loop iteration of firmware-example (`ServoLoop::tick_timed`), without
+    /// the supervisor. The loop writes its report in place (a telemetry task reads it by
+    /// reference on the ticks it sends one); the wrapper keeps only whether the tick ran the
+    /// controller.
     bench_servo_loop_iteration, |c| {
         if let Some(s) = c.servo.as_mut() {
             c.servo_out = Some(s.tick_timed(servo::now).map(|_| ()));
+        }
+    }
+);
+
+bench_fn!(
+    /// The same iteration with the board's supervisor (observer, residual, limits, frozen
+    /// check) after the motor outputs.
+    bench_servo_loop_iteration_supervised, |c| {
+        if let Some(s) = c.servo.as_mut() {
+            c.supervised_out = Some(s.tick_timed(servo::now).map(|_| ()));
         }
     }
 );
@@ -401,6 +416,7 @@ fn new_ctx() -> Option<Ctx> {
         step_out: [Err(StepError::Numerical); 4],
         servo: None,
         servo_out: None,
+        supervised_out: None,
         supervisor_quiet: supervisor(SupervisorCase::Quiet)?,
         supervisor_arming: supervisor(SupervisorCase::Arming)?,
         supervisor_loaded: supervisor(SupervisorCase::QuietLoaded)?,
@@ -486,11 +502,25 @@ fn run() -> Result<(), &'static str> {
         let s = STATES.get(i).ok_or("state")?;
         let servo = ("servo_loop_iteration", bench_servo_loop_iteration as Bench);
         measure(&counter, &mut c, raw, servo, i, |c| {
-            c.servo = Some(servo::prepared(s)?);
+            c.servo = Some(servo::prepared(s, false)?);
             Ok(())
         })?;
         if !matches!(c.servo_out, Some(Ok(_))) {
             return Err("the measured servo tick did not run the controller");
+        }
+        let supervised = (
+            "servo_loop_iteration_supervised",
+            bench_servo_loop_iteration_supervised as Bench,
+        );
+        measure(&counter, &mut c, raw, supervised, i, |c| {
+            c.servo = Some(servo::prepared(s, true)?);
+            Ok(())
+        })?;
+        if !matches!(c.supervised_out, Some(Ok(_))) {
+            return Err("the measured supervised servo tick did not run the controller");
+        }
+        if c.servo.as_ref().is_some_and(|s| s.last_event().is_some()) {
+            return Err("the supervisor saw an event in the bench's warm-up");
         }
         // Observer, supervisor and reactions (each prepared case is checked on a copy).
         for (key, f, prepare) in SUPERVISION {

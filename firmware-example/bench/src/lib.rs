@@ -63,8 +63,9 @@ pub const DAMPED_STATE: usize = 3;
 /// The report key of `function` measured at state `state`: `<function>_damped` for the
 /// steps and the servo loop at [`DAMPED_STATE`], `function` otherwise.
 pub fn report_key(function: &str, state: usize) -> (&str, &'static str) {
-    let split =
-        function.ends_with("step") || function.ends_with("subtask") || function == "servo_loop_iteration";
+    let split = function.ends_with("step")
+        || function.ends_with("subtask")
+        || function.starts_with("servo_loop_iteration");
     if state == DAMPED_STATE && split {
         (function, "_damped")
     } else {

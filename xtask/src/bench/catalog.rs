@@ -47,7 +47,7 @@ const fn f(key: &'static str, symbol: &'static str, what: &'static str) -> Funct
 }
 
 /// Every key must be in the JSON.
-pub const FUNCTIONS: [Function; 27] = [
+pub const FUNCTIONS: [Function; 29] = [
     f(
         "joint_trig",
         "bench_joint_trig",
@@ -115,6 +115,12 @@ pub const FUNCTIONS: [Function; 27] = [
          observers, trajectory, step, 3 motor outputs) over in-memory SPI/PWM/pins, 10 kHz",
     ),
     f(
+        "servo_loop_iteration_supervised",
+        "bench_servo_loop_iteration_supervised",
+        "`servo_loop_iteration` with the board's supervisor (momentum observer, residual, limits, \
+         frozen-reading check; issue 11) after the outputs",
+    ),
+    f(
         "emk_step_damped",
         "bench_emk_step",
         "`emk_step` in the damping zone (θ = (0.3, 0.05, 0.04), det JJᵀ < ε)",
@@ -138,6 +144,11 @@ pub const FUNCTIONS: [Function; 27] = [
         "servo_loop_iteration_damped",
         "bench_servo_loop_iteration",
         "`servo_loop_iteration` in the damping zone",
+    ),
+    f(
+        "servo_loop_iteration_supervised_damped",
+        "bench_servo_loop_iteration_supervised",
+        "`servo_loop_iteration_supervised` in the damping zone",
     ),
     f(
         "supervisor_tick",

@@ -405,6 +405,8 @@ pub enum Part {
     Observers,
     Trajectory,
     Step,
+    /// The supervisor (its observer, residual, limits) and the loop's supervision code.
+    Supervision,
     MotorOutputs,
     TaskTimer,
     LoopAndFaultChecks,
@@ -418,11 +420,12 @@ pub enum Part {
 }
 
 impl Part {
-    pub const ALL: [Part; 12] = [
+    pub const ALL: [Part; 13] = [
         Part::EncoderReads,
         Part::Observers,
         Part::Trajectory,
         Part::Step,
+        Part::Supervision,
         Part::MotorOutputs,
         Part::TaskTimer,
         Part::LoopAndFaultChecks,
@@ -440,6 +443,7 @@ impl Part {
             Part::Observers => "three velocity observers — `velocity.rs`",
             Part::Trajectory => "trajectory sample x_d, ẋ_d, ẍ_d (`Circle::sample`) — `controller-core/src/trajectory.rs`",
             Part::Step => "`Controller::step` — the rest of `controller-core`",
+            Part::Supervision => "the supervisor: momentum observer, residual, limits, frozen check — `controller-core/src/supervision/`, `firmware-example/src/supervision.rs`",
             Part::MotorOutputs => "three motor outputs (current limit, back-EMF, duty) — `motor.rs`",
             Part::TaskTimer => "task timer (duration, maximum, deadline) — `timing.rs`",
             Part::LoopAndFaultChecks => "the loop itself: plausibility and bad-frame counting, tracking-error and stall checks, report — `servo.rs`, `fault.rs`",
@@ -460,6 +464,8 @@ impl Part {
             Part::Observers
         } else if has("controller-core/src/trajectory.rs") {
             Part::Trajectory
+        } else if has("controller-core/src/supervision/") || has("firmware-example/src/supervision.rs") {
+            Part::Supervision
         } else if has("controller-core/src/") {
             Part::Step
         } else if has("firmware-example/src/motor.rs") {

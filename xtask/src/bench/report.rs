@@ -258,6 +258,8 @@ pub struct Report {
     pub servo: Option<ServoBreakdown>,
     pub servo_damped: Option<ServoBreakdown>,
     pub supervision: Supervision,
+    /// The same iteration with the supervisor.
+    pub servo_supervised: Option<ServoBreakdown>,
     /// `firmware-example/bench/LEVERS.md`, verbatim.
     pub levers: String,
 }
@@ -490,6 +492,7 @@ pub fn build(
         servo: breakdown(profile, "servo_loop_iteration"),
         servo_damped: breakdown(profile, "servo_loop_iteration_damped"),
         supervision,
+        servo_supervised: breakdown(profile, "servo_loop_iteration_supervised"),
         levers,
     }
 }

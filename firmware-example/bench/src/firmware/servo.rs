@@ -102,12 +102,18 @@ fn set_shafts(s: &mut Servo, state: &BenchState, elapsed: f32) {
 }
 
 /// A servo loop homed at `state`'s θ, run for [`WARM_UP_TICKS`] with the joints moving at
-/// its θ̇, and its encoders set for the next (measured) tick.
-pub fn prepared(state: &BenchState) -> Result<Servo, &'static str> {
+/// its θ̇, and its encoders set for the next (measured) tick; with the board's supervisor or
+/// without. (The scripted joints move whatever the torque, which the residual would call a
+/// collision: the measured tick falls in the supervisor's arming time, where the residual is
+/// computed, filtered and compared on every tick as later, only its debounce does not count.)
+pub fn prepared(state: &BenchState, supervised: bool) -> Result<Servo, &'static str> {
     let mut config = board::servo_config(RATE_HZ, u32::MAX, ActuationDelay::None);
     // The benchmark states start far from the circle (state 4 by design): measure the
     // tick, not the tracking-error fault.
     config.max_task_error = 10.0;
+    if !supervised {
+        config.supervision = None;
+    }
     let enc = || As5047::new(FrameSpi::default(), board::encoder());
     let drive = || {
         Motor::new(
