@@ -24,7 +24,7 @@
 //! back at rest at home and armed again, and 4 s later joint 2's encoder freezes (its frames
 //! repeat bit for bit); the frozen reading is timed and the tip's distance from the path
 //! measured at detection. The emulated encoders have ±5 counts of noise, as in the host HIL
-//! test (the frozen-reading check needs sensor noise).
+//! test (the frozen-reading check needs sensor noise), and the arm a holding brake on a pin.
 //!
 //! Run with `cargo xtask qemu [--start-time S]` (QEMU with `-icount`, so simulated time is
 //! instruction time and the run is deterministic). `--start-time S` reaches the firmware as
@@ -43,7 +43,7 @@ use core::mem::MaybeUninit;
 use core::sync::atomic::{AtomicBool, AtomicU32, Ordering};
 use firmware_example::link::Wake;
 use firmware_example::protocol::{Plan, TelemetryControl};
-use firmware_example::sim::{SimEncoders, SimMotors};
+use firmware_example::sim::{SimEncoders, SimMotors, SimPin};
 use firmware_example::{ServoLoop, Status};
 
 /// Servo rate, Hz of simulated time.
@@ -129,7 +129,16 @@ pub struct Demo {
     rearm_failed: bool,
 }
 
-type Servo = firmware_example::board::Servo<SimEncoders, SimMotors, Plan>;
+/// The drives with the arm's holding brake on a pin (high releases it).
+type Drives = firmware_example::WithBrake<SimMotors, SimPin>;
+type Servo = firmware_example::board::Servo<SimEncoders, Drives, Plan>;
+/// The emulated brake grips this many ticks after it is commanded (30 ms). It holds the
+/// arm while the loop is disarmed — in a session the board boots disarmed and is armed
+/// over the UART later, at the home pose it was held at, as on a board (without it the
+/// arm fell and swung while disarmed, and `arm(home)` declared a swinging arm at rest at
+/// home: a model error the supervisor once read as a collision at the end of its arming
+/// time).
+const BRAKE_PERIODS: u32 = 300;
 
 /// The telemetry switches, shared by the tick (sampling) and the command task (decimation).
 static TELEMETRY: TelemetryControl = TelemetryControl::new();
@@ -367,7 +376,8 @@ impl Demo {
                         nalgebra::Vector3::from(home),
                         rig.shaft_offsets,
                         rig.substeps,
-                    );
+                    )
+                    .with_brake(BRAKE_PERIODS);
                     rig.sense(servo.encoders_mut());
                     if servo.arm(Some(home)).is_err() {
                         self.rearm_failed = true;
@@ -537,7 +547,8 @@ mod app {
             Vector3::from(home),
             [0.7, -2.1, 3.0],
             1,
-        );
+        )
+        .with_brake(BRAKE_PERIODS);
         let mut encoders = sim_encoders(board::encoder());
         *encoders.0.spi_mut() = SimEncoder::new().with_noise(ENCODER_NOISE, 1);
         *encoders.1.spi_mut() = SimEncoder::new().with_noise(ENCODER_NOISE, 2);
@@ -548,7 +559,10 @@ mod app {
             board::null_space(),
             Plan::path(Path::Circle(trajectory)),
             encoders,
-            sim_motors(board::motor(), board::PWM_MAX),
+            firmware_example::WithBrake {
+                motors: sim_motors(board::motor(), board::PWM_MAX),
+                brake: SimPin::default(),
+            },
         ) {
             Ok(s) => s,
             Err(e) => {
@@ -688,7 +702,9 @@ mod app {
         let (step, sampled) = cx.shared.servo.lock(|servo| {
             // The world during the period that just ended, under the duty written last tick.
             if *l.started {
-                if !l.rig.actuate(servo.motors_mut(), dt) {
+                let drives = servo.motors_mut();
+                let engaged = !drives.brake.high;
+                if !l.rig.actuate_braked(&mut drives.motors, engaged, dt) {
                     p.plant_failures += 1;
                 }
                 l.rig.sense(servo.encoders_mut());
