@@ -1,4 +1,4 @@
-//! The fault matrix of `host-sim faults` (issue 11 §2, §4): every fault of `[faults]` on every
+//! The fault matrix of `host-sim faults`: every fault of `[faults]` on every
 //! joint where it applies, plus a joint-limit crossing and an over-speed, each with the
 //! supervisor reporting only (the controller keeps running: what the fault does unchecked)
 //! and with its reactions on; and the fault-free runs whose events are false alarms.
@@ -347,9 +347,12 @@ pub fn soak_case(seconds: f64, seed: u64) -> Result<Case, String> {
     let mut s = base(seconds, seed)?;
     let (_, phi) = s.plant.resolve()?;
     let upper: [f64; 12] = (phi.to_vector() * 3.0).into();
-    s.controller.parameter_bounds = Some(crate::scenario::BoundsSpec {
-        lower: [0.0; 12],
-        upper,
+    let controller_core::ModelKnowledge::Adaptive(adaptation) = &mut s.controller.model else {
+        return Err("the soak's base scenario must use the adaptive law".into());
+    };
+    adaptation.bounds = Some(controller_core::ParameterBounds {
+        lower: controller_core::ParameterVector::zeros(),
+        upper: controller_core::ParameterVector::from(upper),
     });
     s.output_period = 0.1;
     s.name = "faults-soak".into();

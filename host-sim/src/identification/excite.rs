@@ -20,10 +20,7 @@
 //! coefficients, started from the best of a few random draws; seeded, so reproducible.
 
 use crate::plant::ArmParams;
-use crate::scenario::{
-    ControllerKind, ControllerSpec, CoriolisSpec, InitialState, NoiseSpec, NullSpaceSpec, Scenario,
-    SimulationSpec, SubTaskSpec, TrajectorySpec,
-};
+use crate::scenario::{InitialState, NoiseSpec, Scenario, SimulationSpec};
 use controller_core::identification::conditioning::InformationMatrix;
 use controller_core::identification::excitation::{FourierTrajectory, HARMONICS};
 use controller_core::identification::filtered_regressor::{FilteredRegressor, TorqueInput};
@@ -32,6 +29,10 @@ use controller_core::model::dynamics::CoriolisForm;
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::regressor::Regressor;
 use controller_core::model::trig::JointTrig;
+use controller_core::{
+    AdaptationConfig, AnyTrajectory, ControllerConfig, ControllerSpec, Gains, ModelKnowledge,
+    NullSpaceChoice, ParameterVector,
+};
 use controller_core::{ArmGeometry, DynamicParameters, PhysicalParameters, Trajectory};
 use nalgebra::{SMatrix, Vector3};
 use rand::SeedableRng;
@@ -390,47 +391,33 @@ pub fn scenario(
     trajectory: &FourierTrajectory<f64>,
     noise_seed: u64,
 ) -> Scenario {
-    let prior: [f64; 12] = options.prior.to_vector().into();
+    let plant = ArmParams::paper();
+    let mut config = ControllerConfig::<f64>::paper(1e-4);
+    config.gains = Gains {
+        alpha: [options.alpha; 2],
+        ..Gains::paper()
+    };
     Scenario {
         name: name.to_string(),
         description: description.to_string(),
-        base: None,
         duration: options.duration,
         output_period: 1e-3,
         simulation: SimulationSpec::Sampled {
-            rate_hz: 10_000.0,
             max_substep: 1e-4,
             delay_samples: 0,
         },
-        plant: ArmParams::paper(),
+        plant,
         initial: InitialState {
             theta: options.home,
             dtheta: [0.0; 3],
         },
+        trajectory: AnyTrajectory::Fourier(*trajectory),
         controller: ControllerSpec {
-            kind: ControllerKind::Exact,
-            null_space: NullSpaceSpec::None,
-            coriolis: CoriolisSpec::Christoffel,
-            alpha: [options.alpha; 2],
-            k_r: [20.0; 3],
-            k_s: 5.0,
-            torque_limit: [100.0; 3],
-            gamma: None,
-            initial_estimate: None,
-            freeze_when_saturated: false,
-            parameter_bounds: None,
-            known_parameters: Some(prior),
-            gravity: None,
-            composite: None,
+            config,
+            model: ModelKnowledge::Exact(options.prior),
+            null_space: NullSpaceChoice::None,
         },
-        trajectory: TrajectorySpec::Fourier {
-            center: trajectory.center,
-            base_frequency: trajectory.base_frequency,
-            sine: trajectory.sine,
-            cosine: trajectory.cosine,
-            ramp_rate: trajectory.ramp_rate,
-        },
-        subtask: SubTaskSpec::None,
+        monitor: None,
         noise: Some(NoiseSpec {
             theta_std: 0.0,
             dtheta_std: 0.01,
@@ -439,26 +426,24 @@ pub fn scenario(
         }),
         faults: None,
         supervisor: None,
+        composite: None,
     }
 }
 
 /// The composite-adaptation version of an excitation scenario: the adaptive law with the
-/// paper's Γ from φ̂(0) = 0 and `[controller.composite]` (refused by `host-sim run` until
+/// paper's Γ from φ̂(0) = 0 and `[composite]` (refused by `host-sim run` until
 /// the controller implements it).
 pub fn composite_scenario(base: &Scenario) -> Scenario {
     let mut s = base.clone();
     s.name = format!("{}-composite", base.name);
-    s.description = format!(
-        "{}, adaptive with composite adaptation (issue 14)",
-        base.description
-    );
-    s.controller.kind = ControllerKind::Adaptive;
-    s.controller.known_parameters = None;
-    s.controller.gamma = Some([
+    s.description = format!("{}, adaptive with composite adaptation", base.description);
+    let mut adaptation = AdaptationConfig::<f64>::paper();
+    adaptation.gamma = ParameterVector::from([
         0.1, 0.75, 1.5, 0.035, 1.1, 0.05, 40.0, 30.0, 30.0, 10.0, 10.0, 10.0,
     ]);
-    s.controller.initial_estimate = Some([0.0; 12]);
-    s.controller.composite = Some(super::CompositeSpec {
+    adaptation.initial_estimate = ParameterVector::zeros();
+    s.controller.model = ModelKnowledge::Adaptive(adaptation);
+    s.composite = Some(super::CompositeSpec {
         filter_bandwidth: 2.0,
         prediction_weight: 0.1,
     });
@@ -553,27 +538,13 @@ pub fn scenario_text(s: &Scenario, options: &DesignOptions, d: &Design, command:
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::scenario::{load, TrajectorySpec};
+    use crate::scenario::load;
     use crate::sim::{run, RunOptions};
 
     fn builtin_trajectory(name: &str) -> (Scenario, FourierTrajectory<f64>) {
         let s = load(name).unwrap_or_else(|e| panic!("{e}"));
-        let TrajectorySpec::Fourier {
-            center,
-            base_frequency,
-            sine,
-            cosine,
-            ramp_rate,
-        } = s.trajectory.clone()
-        else {
+        let AnyTrajectory::Fourier(t) = s.trajectory else {
             panic!("{name} is not a Fourier trajectory")
-        };
-        let t = FourierTrajectory {
-            center,
-            base_frequency,
-            sine,
-            cosine,
-            ramp_rate,
         };
         (s, t)
     }
@@ -594,7 +565,7 @@ mod tests {
                 "{name}: the header does not state {stated}"
             );
             assert_eq!(s.duration, 60.0);
-            assert!(matches!(s.simulation, SimulationSpec::Sampled { rate_hz, .. } if rate_hz == 10_000.0));
+            assert_eq!(s.rate_hz(), Some(10_000.0));
             let noise = s.noise.clone().unwrap_or_else(|| panic!("no noise"));
             assert_eq!((noise.encoder_bits, noise.dtheta_std), (Some(14), 0.01));
         }

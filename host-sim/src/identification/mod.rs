@@ -1,10 +1,10 @@
-//! Identification of the arm's φ (issue 14): exciting trajectories (`host-sim excite`),
+//! Identification of the arm's φ: exciting trajectories (`host-sim excite`),
 //! batch least squares from a logged CSV (`host-sim identify`), and the measured chain of
 //! both against the simulated arm (`host-sim identification`).
 //!
 //! | file | job |
 //! |---|---|
-//! | [`scenario_keys`] | the scenario keys this adds (`[controller.composite]`, the Fourier trajectory) and their checks |
+//! | [`scenario_keys`] | the scenario keys this adds (`[composite]`, the Fourier trajectory) and their checks |
 //! | [`log`] | reads a run's CSV (host-sim's schema, the firmware recorder's too) |
 //! | [`excite`] | designs the Fourier coefficients for the condition number, within limits |
 //! | [`batch`] | weighted, outlier-robust least squares on the filtered regressor |

@@ -1,6 +1,7 @@
 //! Writes identified parameters as a lumped parameter file (`l, g, fd, beta, p, a`, the
 //! format of `host-sim/params/paper-lumped.toml`), which `host-sim model --params` and a
-//! scenario's `[plant]` or `controller.known_parameters` accept; standard deviations go in
+//! scenario's `[plant]` accept (the same numbers go into `[controller.model.exact]` as `beta`, `p`,
+//! `friction` = fd, `gravity_moment` = a); standard deviations go in
 //! comments so the file stays loadable.
 
 use crate::plant::ArmParams;

@@ -4,7 +4,6 @@
 
 use super::{save_grid, Chart, Legend, Series, PALETTE};
 use crate::fault_matrix::{Case, Row};
-use crate::scenario::TrajectorySpec;
 use crate::sim::Sample;
 use plotters::style::RGBColor;
 use std::path::Path;
@@ -26,8 +25,8 @@ fn find<'a>(
 /// from the desired point otherwise.
 fn path_distance(case: &Case, s: &Sample) -> f64 {
     match case.scenario.trajectory {
-        TrajectorySpec::Circle { center, radius, .. } => {
-            ((s.x[0] - center[0]).hypot(s.x[1] - center[1]) - radius).abs()
+        controller_core::AnyTrajectory::Circle(c) => {
+            ((s.x[0] - c.center[0]).hypot(s.x[1] - c.center[1]) - c.radius).abs()
         }
         _ => s.e[0].hypot(s.e[1]),
     }

@@ -10,7 +10,7 @@ use controller_core::supervision::{
     LimitConfig, ObserverConfig, ReactionConfig, ReactionKind, ReactionPolicy, ResidualConfig,
     SupervisorConfig,
 };
-use controller_core::{ArmGeometry, ConfigError, ParameterVector};
+use controller_core::{ConfigError, ParameterVector};
 use serde::{Deserialize, Serialize};
 
 /// The servo period the defaults are read at (the defaults are in seconds and rad/s, so the
@@ -268,7 +268,7 @@ fn field_of(e: &ConfigError) -> String {
     } else if f == "observer.gain" {
         "observer_gain".into()
     } else if f == "observer.sample_period" {
-        return "simulation.rate_hz".into();
+        return "controller.config.sample_period".into();
     } else if let Some(rest) = f.strip_prefix("reaction.stop.") {
         format!("reactions.{rest}")
     } else if f == "reaction.reflex.damping" {
@@ -310,7 +310,7 @@ impl SupervisorSpec {
     /// torque limits, the plant's φ); (field, message) names a bad value by its key.
     pub fn setup(&self, scenario: &Scenario) -> Result<Setup, (String, String)> {
         let rate_hz = match scenario.simulation {
-            SimulationSpec::Sampled { rate_hz, .. } => rate_hz,
+            SimulationSpec::Sampled { .. } => 1.0 / scenario.controller.config.sample_period,
             SimulationSpec::Continuous { .. } => {
                 return Err((
                     "supervisor".into(),
@@ -319,11 +319,9 @@ impl SupervisorSpec {
                 ))
             }
         };
-        let (geometry, params) = scenario.plant.resolve().map_err(|m| ("plant".to_string(), m))?;
-        let geometry = ArmGeometry {
-            link_lengths: geometry.link_lengths,
-            gravity: scenario.controller.gravity.unwrap_or(geometry.gravity),
-        };
+        let (_, params) = scenario.plant.resolve().map_err(|m| ("plant".to_string(), m))?;
+        // The supervisor's model of the arm is the controller's: what the firmware knows.
+        let geometry = scenario.controller.config.geometry;
         let period = 1.0 / rate_hz;
         if !(self.start_time.is_finite() && self.start_time >= 0.0) {
             return Err((
@@ -394,7 +392,7 @@ impl SupervisorSpec {
         let reactions = ReactionConfig {
             geometry,
             sample_period: period,
-            torque_limit: r.torque_limit.unwrap_or(scenario.controller.torque_limit),
+            torque_limit: r.torque_limit.unwrap_or(scenario.controller.config.torque_limit),
             stop: StopConfig {
                 deceleration: r.deceleration,
                 position_gain: r.position_gain,
