@@ -59,7 +59,7 @@ fn replies_and_telemetry_share_the_transmit_queue_and_nothing_received_is_lost()
     task.run(&mut Direct(&mut bench.servo), &bench.telemetry);
     let mut tap = TelemetryTap::new();
     for _ in 0..3 {
-        let result = bench.servo.tick();
+        let result = bench.servo.tick().copied();
         let sample = tap
             .after_tick(&bench.telemetry, &bench.servo, &result)
             .expect("every tick");
@@ -90,7 +90,7 @@ fn replies_and_telemetry_share_the_transmit_queue_and_nothing_received_is_lost()
     let overflows = bench.telemetry.overflows();
     let mut queued = 0;
     for _ in 0..40 {
-        let result = bench.servo.tick();
+        let result = bench.servo.tick().copied();
         if let Some(sample) = tap.after_tick(&bench.telemetry, &bench.servo, &result) {
             let _ = offer(&mut samples_in, &bench.telemetry, sample);
         }
@@ -130,7 +130,7 @@ fn replies_and_telemetry_share_the_transmit_queue_and_nothing_received_is_lost()
         .iter()
         .any(|(s, u)| *s == 4 && matches!(u, Uplink::Reply(Response::Status(_)))));
     task.run(&mut Direct(&mut bench.servo), &bench.telemetry);
-    let result = bench.servo.tick();
+    let result = bench.servo.tick().copied();
     let sample = tap
         .after_tick(&bench.telemetry, &bench.servo, &result)
         .expect("every tick");
@@ -164,7 +164,7 @@ fn a_full_sample_queue_counts_an_overflow() {
     let mut tap = TelemetryTap::new();
     let mut taken = 0;
     for _ in 0..20 {
-        let result = bench.servo.tick();
+        let result = bench.servo.tick().copied();
         if let Some(s) = tap.after_tick(&bench.telemetry, &bench.servo, &result) {
             taken += usize::from(offer(&mut samples_in, &bench.telemetry, s));
         }

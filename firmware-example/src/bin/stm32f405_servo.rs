@@ -329,7 +329,7 @@ mod app {
         }
         // At the ceiling of `servo` and `status`: these locks mask nothing.
         cx.shared.servo.lock(|servo| {
-            let report = servo.tick_timed(DWT::cycle_count);
+            let report = servo.tick_timed(DWT::cycle_count).copied();
             if let Some(sample) = l.tap.after_tick(&TELEMETRY, servo, &report) {
                 if link::offer(l.samples_in, &TELEMETRY, sample) {
                     WAKE.set();

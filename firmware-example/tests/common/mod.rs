@@ -81,7 +81,12 @@ impl Bench {
             joint: Joint::Second,
             target: 1.0,
         });
-        let config = board::servo_config(RATE_HZ, u32::MAX, ActuationDelay::None);
+        let mut config = board::servo_config(RATE_HZ, u32::MAX, ActuationDelay::None);
+        // Noise-free encoders: a still joint repeats its reading, which the supervisor's
+        // frozen-reading check (it needs sensor noise) would take for a stuck sensor.
+        if let Some(s) = config.supervision.as_mut() {
+            s.supervisor.frozen_time = None;
+        }
         let mut servo = ServoLoop::new(
             config,
             board::adaptation(),
@@ -148,7 +153,7 @@ impl Bench {
         let n = (seconds / dt).round() as u32;
         let mut out = [0u8; MAX_UPLINK_FRAME];
         for _ in 0..n {
-            let result = self.servo.tick();
+            let result = self.servo.tick().copied();
             if let Some(sample) = self.tap.after_tick(&self.telemetry, &self.servo, &result) {
                 let len = self.sender.encode(&sample, &mut out).expect("fits");
                 match decode_uplink(&out[..len]).1 {

@@ -273,6 +273,8 @@ pub struct Report {
     pub servo_damped: Option<ServoBreakdown>,
     pub supervision: Supervision,
     pub composite: CompositeGoalRow,
+    /// The same iteration with the supervisor.
+    pub servo_supervised: Option<ServoBreakdown>,
     /// `firmware-example/bench/LEVERS.md`, verbatim.
     pub levers: String,
 }
@@ -507,6 +509,7 @@ pub fn build(
         servo_damped: breakdown(profile, "servo_loop_iteration_damped"),
         supervision,
         composite,
+        servo_supervised: breakdown(profile, "servo_loop_iteration_supervised"),
         levers,
     }
 }
