@@ -455,7 +455,7 @@ fn convergence(gamma: ParameterVector<f64>, kappa: Option<f64>, seconds: usize) 
 
 #[test]
 fn composite_estimate_converges_on_exciting_motion_where_the_plain_one_does_not() {
-    // Issue 14's target: ‖φ̂ − φ‖/‖φ‖ < 5 % within 30 s on the exciting trajectory. The same
+    // The target: ‖φ̂ − φ‖/‖φ‖ < 5 % within 30 s on the exciting trajectory. The same
     // gains with the prediction term dropped (the plain law) must not get there: the tracking
     // error alone does not carry the information.
     let gamma = normalised_gamma(5.0);

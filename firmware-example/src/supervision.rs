@@ -1,4 +1,4 @@
-//! The servo loop's supervision (issue 11): `controller_core::supervision`'s supervisor,
+//! The servo loop's supervision: `controller_core::supervision`'s supervisor,
 //! handed an identified model, and the reactions its events call for; which fault each event
 //! latches.
 //!

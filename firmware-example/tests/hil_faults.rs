@@ -1,4 +1,4 @@
-//! Fault injection in the host hardware-in-the-loop rig (issue 6 §3, issue 11 §3): the real
+//! Fault injection in the host hardware-in-the-loop rig: the real
 //! servo loop — with its supervisor and reactions — against the simulated arm, encoders,
 //! drives and a holding brake, tracking the paper's circle with the sub-task θ₂ → 1 rad on.
 //! Each test injects one fault, states what must happen — back within X mm within Y s, or
@@ -302,7 +302,7 @@ fn a_burst_of_dropped_frames_moves_the_arm_less_than_10_um() {
     // estimate took a slightly different path); the tracking error itself is 0.2 mm.
     // The 2 s figure is at the scale of one encoder count at the tip (6–13 µm) and so
     // sensitive to rounding: a cos polynomial rearranged at the 1e-8 level once moved it to
-    // 14.9 µm (0.75 µm within 0.1 s) — see firmware-example/bench/LEVERS.md, row 8.
+    // 14.9 µm (0.75 µm within 0.1 s) — see firmware-example/cortex-m-bench/LEVERS.md, row 8.
     let r = reference(12.0);
     let mut h = hil(config(), 0);
     let n = u32::from(h.servo.config().max_consecutive_bad_frames) - 1;
@@ -467,7 +467,7 @@ struct Stop {
     tip_fall: f64,
 }
 
-/// Stop1's target (issue 11 §4): at rest within 1 s, |τᵢ| within the drive's limit, the tip
+/// Stop1's target: at rest within 1 s, |τᵢ| within the drive's limit, the tip
 /// not fallen 10 mm, then drives off and braked.
 fn assert_stop1(stop: &Stop) {
     let limit = f64::from(board::motor().max_joint_torque()) * (1.0 + 1e-6);
@@ -678,7 +678,7 @@ fn wall() -> Wall<f64> {
 
 #[test]
 fn a_wall_is_a_collision_within_20_ms_of_contact_and_the_reflex_cuts_the_contact_force() {
-    // Detection within 20 ms of the first contact (issue 11 §4); with the reflex the peak
+    // Detection within 20 ms of the first contact; with the reflex the peak
     // contact force at least 3× lower than without supervision, when the tip pushes on into
     // the wall until the path leaves it.
     let run = |config: ServoConfig| {
@@ -748,7 +748,7 @@ fn a_push_on_the_tip_is_a_collision_within_20_ms() {
 #[test]
 fn torque_loss_to_30_percent_on_each_joint_is_a_torque_mismatch_on_that_joint_within_100_ms() {
     // From 12 s the joint's drive delivers 30 % of its torque (the controller does not know).
-    // Detection within 100 ms on that joint (issue 11 §4), then Stop0 (the board's choice for
+    // Detection within 100 ms on that joint, then Stop0 (the board's choice for
     // a drive fault: drives off, brake): the tip falls only while the brake engages.
     // Measured: 6.7 / 7.5 / 10.1 ms, tip fall 4.7 / 3.1 / 3.2 mm (with Stop1 instead: 577 /
     // 12.8 / 3.4 mm — joint 1's drive at 30 % cannot hold the arm up).

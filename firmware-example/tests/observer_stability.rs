@@ -1,4 +1,4 @@
-//! The sampled-data check with the velocity observer (issue 13 §5), predicted against
+//! The sampled-data check with the velocity observer, predicted against
 //! measured: the real servo loop at 10 kHz on the host rig with a drive that is nearly an
 //! ideal torque source (R = 50 Ω: back-EMF damping 0.18 instead of 18 N·m·s/rad), tracking
 //! the circle with the sub-task on. Measured: the smallest observer bandwidth b that tracks

@@ -1,4 +1,4 @@
-//! The servo loop's supervision mechanics on the simulated rig (issue 11 §3): an event
+//! The servo loop's supervision mechanics on the simulated rig: an event
 //! latches its fault at once and its reaction then drives the motors until it ends in the
 //! safe state; the brake is engaged in every safe state and released only after the drives
 //! are enabled; clearing a fault ends a reaction still holding the arm; a lost encoder during

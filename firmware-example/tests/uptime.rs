@@ -1,4 +1,4 @@
-//! Uptime (issue 13 §1): the real servo loop on the host rig, its trajectory clock started at
+//! Uptime: the real servo loop on the host rig, its trajectory clock started at
 //! 30 days and one second before the 32-bit tick counter would wrap, tracks as well as a loop
 //! whose clock started seconds ago at the same phase of the circle. The error is the true
 //! arm's against x_d evaluated in f64 at the exact time ticks · T_s (libm reduces the circle's

@@ -1,4 +1,4 @@
-//! Composite adaptation in the closed loop (`host-sim composite`): issue 14's convergence target
+//! Composite adaptation in the closed loop (`host-sim composite`): the convergence target
 //! on the exciting trajectory with the HIL's noise and no projection, the prediction term's
 //! share in it, the estimate following a 1 kg payload step, and that the committed host-sim/COMPOSITE.md is what the runs measure.
 

@@ -1,4 +1,4 @@
-//! Soak (issue 6 §4, issue 13 §1): an hour of simulated time at 10 kHz (36 million ticks) of
+//! Soak: an hour of simulated time at 10 kHz (36 million ticks) of
 //! the firmware's f32 servo loop — encoder driver, velocity observers, the adaptive
 //! controller with its sub-task, motor outputs, fault checks and the supervisor — on the host
 //! rig (the arm in f64, 14-bit encoders behind 30:1 with ±3 counts of noise, so θ̇ is

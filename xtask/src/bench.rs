@@ -86,7 +86,7 @@ pub fn run(args: &[String]) -> Result<(), String> {
     );
     let s = &report.supervision.goal;
     println!(
-        "goal of issue 11 (M4F, observer + supervisor per quiet tick ≤ {} instructions, ≤ {} B of state): {} ({:?}, {:?} B)",
+        "supervision goal (M4F, observer + supervisor per quiet tick ≤ {} instructions, ≤ {} B of state): {} ({:?}, {:?} B)",
         s.goal_instructions,
         s.goal_state_bytes,
         if s.met { "met" } else { "NOT met" },
@@ -216,8 +216,8 @@ fn measure(host: Option<Host>) -> Result<Report, String> {
     let hidden = analyse(&graph, &size_a);
     check_hidden_costs(&hidden)?;
     let profile = profile(&elf, &disassembly, &graph, &runs)?;
-    let levers = std::fs::read_to_string(root().join("firmware-example/bench/LEVERS.md"))
-        .map_err(|e| format!("cannot read firmware-example/bench/LEVERS.md: {e}"))?;
+    let levers = std::fs::read_to_string(root().join("firmware-example/cortex-m-bench/LEVERS.md"))
+        .map_err(|e| format!("cannot read firmware-example/cortex-m-bench/LEVERS.md: {e}"))?;
     let report = report::build(&runs, &hidden, &profile, host, commit(), levers);
     let write = |p: PathBuf, text: String| {
         std::fs::write(&p, text).map_err(|e| format!("cannot write {}: {e}", p.display()))?;

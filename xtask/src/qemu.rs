@@ -206,7 +206,7 @@ fn summary(o: &Outcome) -> String {
     )
 }
 
-/// The bounds of issue 11 §4 the demonstration checks: the wall is a collision within
+/// The supervision bounds the demonstration checks: the wall is a collision within
 /// 20 ms of contact, the frozen encoder is found on joint 2 with the tip < 20 mm off the
 /// path, and nothing fires before its fault.
 pub fn demo_problems(o: &Outcome) -> Vec<String> {

@@ -10,7 +10,7 @@
 //! HSI clock is kept and no clock is configured) and it has no TIM1 (the tick comes from
 //! TIM2; TIM5 is the free-running step counter). Both timers count at 1 GHz of virtual time.
 //!
-//! The host link (issue 13) is the board's: USART1, the USART QEMU connects to its first
+//! The host link is the board's: USART1, the USART QEMU connects to its first
 //! `-serial` (a TCP socket on 127.0.0.1 in `cargo xtask qemu`), bytes moved by its interrupt
 //! at priority 2, frames handled by the command task at priority 1 (`firmware_example::link`:
 //! commands, telemetry frames, flash), the servo loop a shared resource whose lock ceiling is
@@ -18,7 +18,7 @@
 //! start-up code nor a QEMU `system_reset` clears: φ̂ saved before a reset loads after it.
 //!
 //! After the 20 s tracking run (which alone the tracking, fault and frame figures of the
-//! result line judge), the app demonstrates the supervisor (issue 11): a wall appears at
+//! result line judge), the app demonstrates the supervisor: a wall appears at
 //! X = 0.49 m (10⁴ N/m, 50 N·s/m), which the circling tip meets at 0.1 m/s; the collision is
 //! timed from the first contact and the reflex runs. Then the fault is cleared, the arm put
 //! back at rest at home and armed again, and 4 s later joint 2's encoder freezes (its frames

@@ -13,7 +13,7 @@
 //! for the length of a copy. Logging over defmt-rtt; `cargo run` flashes it through
 //! probe-rs (see `.cargo/config.toml`).
 //!
-//! The host link (issue 13, PROTOCOL.md): USART1 at 115200 8N1; its interrupt (priority 2)
+//! The host link (PROTOCOL.md): USART1 at 115200 8N1; its interrupt (priority 2)
 //! moves bytes through lock-free queues, the command task (priority 1, `firmware_example::link`)
 //! owns the command handler and the flash store and reaches the loop, a shared resource,
 //! through its lock (ceiling: the tick's priority) for short sections; telemetry samples go

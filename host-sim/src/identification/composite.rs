@@ -310,7 +310,7 @@ pub fn markdown(r: &CompositeReport) -> String {
         ));
     }
     s.push_str(&format!(
-        "\nIssue 14's targets: ‖φ̂ − φ‖/‖φ‖ below 5 % within 30 s on the exciting trajectory, staying there under \
+        "\nThe targets: ‖φ̂ − φ‖/‖φ‖ below 5 % within 30 s on the exciting trajectory, staying there under \
          noise without projection: **{}**; set 2 tracking no worse than the plain law (max ‖e‖ after 10 s): **{}**.\n\n",
         if r.exciting_target_met { "met" } else { "not met" },
         if r.set2_tracking_no_worse { "met" } else { "not met" },

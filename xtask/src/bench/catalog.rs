@@ -146,7 +146,7 @@ pub const FUNCTIONS: [Function; 36] = [
         "servo_loop_iteration_supervised",
         "bench_servo_loop_iteration_supervised",
         "`servo_loop_iteration` with the board's supervisor (momentum observer, residual, limits, \
-         frozen-reading check; issue 11) after the outputs",
+         frozen-reading check) after the outputs",
     ),
     f(
         "emk_step_damped",
@@ -276,7 +276,7 @@ pub const SUPERVISION_GOAL: SupervisionGoal = SupervisionGoal {
     state_bytes: 64,
 };
 
-/// Issue 14's goal (M4F): the composite adaptive step (the worse of its two kinds of tick) at
+/// The composite goal (M4F): the composite adaptive step (the worse of its two kinds of tick) at
 /// most this many times the plain adaptive step, at the same states (`_damped` against
 /// `_damped`).
 pub const COMPOSITE_GOAL: CompositeGoal = CompositeGoal {

@@ -474,9 +474,11 @@ impl Part {
             Part::TaskTimer
         } else if has("firmware-example/src/servo.rs") || has("firmware-example/src/fault.rs") {
             Part::LoopAndFaultChecks
-        } else if has("firmware-example/src/sim.rs") || has("firmware-example/bench/src/firmware/servo.rs") {
+        } else if has("firmware-example/src/sim.rs")
+            || has("firmware-example/cortex-m-bench/src/firmware/servo.rs")
+        {
             Part::HardwareFakes
-        } else if has("firmware-example/bench/src/") || has("library/core/src/hint.rs") {
+        } else if has("firmware-example/cortex-m-bench/src/") || has("library/core/src/hint.rs") {
             // `black_box` is the bench's: the firmware never calls it.
             Part::BenchWrapper
         } else {

@@ -213,7 +213,7 @@ pub struct MachineName {
     pub name: String,
 }
 
-/// Issue 11's goal as measured: the quiet ticks against 200 instructions, the state
+/// The supervision goal as measured: the quiet ticks against 200 instructions, the state
 /// against 64 B.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SupervisionGoalRow {
@@ -225,7 +225,7 @@ pub struct SupervisionGoalRow {
     pub met: bool,
 }
 
-/// The supervision section (issue 11): the observer, supervisor and reaction rows of the
+/// The supervision section: the observer, supervisor and reaction rows of the
 /// counts table, the sizes the firmware printed, the goal.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Supervision {
@@ -239,7 +239,7 @@ pub struct Supervision {
     pub goal: SupervisionGoalRow,
 }
 
-/// Issue 14's goal as measured: composite step / plain adaptive step, at the regular states
+/// The composite goal as measured: composite step / plain adaptive step, at the regular states
 /// and in the damping zone.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CompositeGoalRow {
@@ -275,7 +275,7 @@ pub struct Report {
     pub composite: CompositeGoalRow,
     /// The same iteration with the supervisor.
     pub servo_supervised: Option<ServoBreakdown>,
-    /// `firmware-example/bench/LEVERS.md`, verbatim.
+    /// `firmware-example/cortex-m-bench/LEVERS.md`, verbatim.
     pub levers: String,
 }
 

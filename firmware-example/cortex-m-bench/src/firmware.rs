@@ -89,7 +89,7 @@ struct Ctx {
     sensor_stop: ReactionBench<f32>,
 }
 
-/// The context of the identification benches (issue 14), apart from [`Ctx`] so that adding
+/// The context of the identification benches, apart from [`Ctx`] so that adding
 /// them moves none of the other functions' field offsets (an offset past the reach of one
 /// load instruction costs an extra instruction). `repr(C)`: the inputs and outputs first, within
 /// reach of a single load or store, the large filter and RLS states after them.

@@ -1,4 +1,4 @@
-//! The supervision cases of the bench (issue 11 §4): one `Supervisor::tick` (observer +
+//! The supervision cases of the bench: one `Supervisor::tick` (observer +
 //! supervisor) on a quiet tick, on the tick a detection fires, and on the tick a load is
 //! taken into the model; the observer alone; one tick of each reaction. Each is prepared
 //! here (portable, so the host tests check that a prepared case is the case it says) and
