@@ -725,19 +725,37 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
         let velocity = s.velocity(&theta, dropped);
         s.watching &= !command.brake;
         if s.watching {
-            let seen = s.supervisor.tick(&TickInput {
-                trig: &trig,
-                position: &theta,
-                velocity: &velocity,
-                applied_torque: &applied,
-                parameters: &s.model,
-            });
-            s.change = seen.change;
-            if let Some(event) = seen.event {
-                self.on_event(event, &trig, &theta, &theta_dot);
-            }
+            self.supervise(&trig, &theta, &theta_dot, &velocity, &applied);
         }
         self.inactive()
+    }
+
+    /// One supervisor tick on this tick's measurements (`velocity`: the supervisor's own
+    /// estimate) and the torque the drives applied; an event starts its reaction. Nothing
+    /// without a supervisor.
+    #[inline(always)]
+    fn supervise(
+        &mut self,
+        trig: &JointTrig<f32>,
+        theta: &Vector3<f32>,
+        theta_dot: &Vector3<f32>,
+        velocity: &Vector3<f32>,
+        applied: &Vector3<f32>,
+    ) {
+        let Some(s) = self.supervision.as_mut() else {
+            return;
+        };
+        let seen = s.supervisor.tick(&TickInput {
+            trig,
+            position: theta,
+            velocity,
+            applied_torque: applied,
+            parameters: &s.model,
+        });
+        s.change = seen.change;
+        if let Some(event) = seen.event {
+            self.on_event(event, trig, theta, theta_dot);
+        }
     }
 
     fn inactive(&self) -> Inactive {
@@ -843,19 +861,10 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
             }
         };
         if let Some(s) = self.supervision.as_mut() {
-            let [c1, c2, c3] = &commands;
             let velocity = s.velocity(&theta, dropped);
-            let seen = s.supervisor.tick(&TickInput {
-                trig: &trig,
-                position: &theta,
-                velocity: &velocity,
-                applied_torque: &Vector3::new(c1.torque, c2.torque, c3.torque),
-                parameters: &s.model,
-            });
-            s.change = seen.change;
-            if let Some(event) = seen.event {
-                self.on_event(event, &trig, &theta, &theta_dot);
-            }
+            let [c1, c2, c3] = &commands;
+            let applied = Vector3::new(c1.torque, c2.torque, c3.torque);
+            self.supervise(&trig, &theta, &theta_dot, &velocity, &applied);
         }
         let ticks = self.clock.ticks();
         self.clock.advance();
