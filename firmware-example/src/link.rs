@@ -16,8 +16,8 @@
 use crate::encoders::Encoders;
 use crate::motors::Motors;
 use crate::protocol::frame::MAX_UPLINK_FRAME;
-use crate::protocol::handler::{CommandHandler, Exclusive, FromSpec, Link, Servo};
-use crate::protocol::messages::Telemetry;
+use crate::protocol::handler::{CommandHandler, Direct, Exclusive, FromSpec, HandlerConfig, Link, Servo};
+use crate::protocol::messages::{Refusal, StorageFailure, SubTaskSpec, Telemetry, TrajectorySpec};
 use crate::protocol::{TelemetryControl, TelemetrySender};
 use crate::storage::ParameterStore;
 use controller_core::{NullSpace, ParameterLaw};
@@ -205,4 +205,85 @@ impl<M: rtic::Mutex> Exclusive for Locked<M> {
     fn lock<R>(&mut self, f: impl FnOnce(&mut M::T) -> R) -> R {
         self.0.lock(f)
     }
+}
+
+/// The command handler of a board built from [`crate::board::ARM`]: the arm's sub-task and
+/// circle as the settings in force, the handler's checks for a cycle counter of `counter_hz`
+/// and the controller's torque limit.
+pub fn board_handler(counter_hz: u32, torque_limit: [f32; 3]) -> CommandHandler {
+    let arm = crate::board::ARM;
+    let circle = arm.trajectory;
+    CommandHandler::new(
+        HandlerConfig::example(counter_hz, torque_limit),
+        SubTaskSpec::JointTarget {
+            joint: arm.subtask.joint.number(),
+            target: arm.subtask.target,
+        },
+        TrajectorySpec::Circle {
+            center: circle.center,
+            radius: circle.radius,
+            angular_rate: circle.angular_rate,
+            ramp_rate: circle.ramp_rate,
+            lead_in: 0.0,
+        },
+    )
+}
+
+/// What the boot found in flash.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Restored {
+    /// The saved settings and φ̂ are in force.
+    Loaded,
+    /// The saved image was refused; the build's settings stay.
+    Refused(Refusal),
+    /// Nothing saved yet.
+    Empty,
+    /// The flash could not be read; the build's settings stay.
+    NotLoaded(StorageFailure),
+}
+
+/// At boot, before the loop is armed: the settings and φ̂ saved in `store`, if any, put in
+/// force through `handler` (with its checks, as a `Load` command would). Logged on defmt.
+pub fn restore_at_boot<E, M, L, N, P>(
+    handler: &mut CommandHandler,
+    store: &mut P,
+    servo: &mut Servo<E, M, L, N>,
+    telemetry: &TelemetryControl,
+) -> Restored
+where
+    E: Encoders,
+    M: Motors,
+    L: ParameterLaw<f32> + Clone,
+    N: NullSpace<f32> + FromSpec,
+    P: ParameterStore,
+{
+    let restored = match store.load() {
+        Ok(image) => {
+            let mut direct = Direct(servo);
+            let mut link = Link {
+                servo: &mut direct,
+                store,
+                telemetry,
+            };
+            match handler.restore(&image, &mut link) {
+                Ok(()) => Restored::Loaded,
+                Err(r) => Restored::Refused(r),
+            }
+        }
+        Err(StorageFailure::Empty) => Restored::Empty,
+        Err(f) => Restored::NotLoaded(f),
+    };
+    #[cfg(feature = "defmt")]
+    match &restored {
+        Restored::Loaded => defmt::info!("settings and φ̂ loaded from flash"),
+        Restored::Refused(r) => defmt::warn!(
+            "the image in flash was refused, defaults kept: {}",
+            defmt::Display2Format(r)
+        ),
+        Restored::Empty => defmt::info!("flash empty: the build's settings"),
+        Restored::NotLoaded(f) => {
+            defmt::warn!("flash not loaded, defaults kept: {}", defmt::Display2Format(f))
+        }
+    }
+    restored
 }

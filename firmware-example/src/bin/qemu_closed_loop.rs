@@ -445,13 +445,12 @@ mod app {
     use firmware_example::board;
     use firmware_example::link::{self, CommandTask, RxQueue, TelemetryQueue, TxQueue};
     use firmware_example::pose::pose_with_theta2;
-    use firmware_example::protocol::messages::{StorageFailure, SubTaskSpec, TrajectorySpec};
     use firmware_example::protocol::plan::Path;
-    use firmware_example::protocol::{CommandHandler, Direct, HandlerConfig, Link, TelemetryTap};
+    use firmware_example::protocol::TelemetryTap;
     use firmware_example::sim::SimEncoder;
     use firmware_example::sim::{sim_encoders, sim_motors, Rig};
     use firmware_example::storage::ram::RamFlash;
-    use firmware_example::storage::{fingerprint, FlashStore, ParameterStore};
+    use firmware_example::storage::{fingerprint, FlashStore};
     use firmware_example::{Inactive, Status, TickReport};
     use heapless::spsc::{Consumer, Producer, Queue};
     use nalgebra::{Vector2, Vector3};
@@ -584,39 +583,8 @@ mod app {
                     exit(false)
                 }
             };
-        let mut handler = CommandHandler::new(
-            HandlerConfig::example(TIMER_HZ, config.controller.torque_limit),
-            SubTaskSpec::JointTarget {
-                joint: arm.subtask.joint.number(),
-                target: arm.subtask.target,
-            },
-            TrajectorySpec::Circle {
-                center: trajectory.center,
-                radius: trajectory.radius,
-                angular_rate: trajectory.angular_rate,
-                ramp_rate: trajectory.ramp_rate,
-                lead_in: 0.0,
-            },
-        );
-        match store.load() {
-            Ok(image) => {
-                let mut direct = Direct(&mut servo);
-                let mut link = Link {
-                    servo: &mut direct,
-                    store: &mut store,
-                    telemetry: &TELEMETRY,
-                };
-                match handler.restore(&image, &mut link) {
-                    Ok(()) => defmt::info!("settings and φ̂ loaded from flash"),
-                    Err(r) => defmt::warn!(
-                        "the image in flash was refused, defaults kept: {}",
-                        defmt::Display2Format(&r)
-                    ),
-                }
-            }
-            Err(StorageFailure::Empty) => defmt::info!("flash empty: the build's settings"),
-            Err(f) => defmt::warn!("flash not loaded, defaults kept: {}", defmt::Display2Format(&f)),
-        }
+        let mut handler = link::board_handler(TIMER_HZ, config.controller.torque_limit);
+        link::restore_at_boot(&mut handler, &mut store, &mut servo, &TELEMETRY);
 
         if !session {
             match servo.arm(Some(home)) {

@@ -115,11 +115,11 @@ mod app {
     use cortex_m::peripheral::DWT;
     use defmt_rtt as _;
     use firmware_example::link::{self, CommandTask, Locked, RxQueue, TelemetryQueue, TxQueue};
-    use firmware_example::protocol::messages::{StorageFailure, SubTaskSpec, Telemetry, TrajectorySpec};
+    use firmware_example::protocol::messages::Telemetry;
     use firmware_example::protocol::plan::Path;
-    use firmware_example::protocol::{CommandHandler, Direct, HandlerConfig, Link, TelemetryTap};
+    use firmware_example::protocol::TelemetryTap;
+    use firmware_example::storage::fingerprint;
     use firmware_example::storage::layout::STM32F405_REGION;
-    use firmware_example::storage::{fingerprint, ParameterStore};
     use firmware_example::{board, Inactive, State, Status};
     use heapless::spsc::{Consumer, Producer, Queue};
     use stm32f4xx_hal::flash::LockedFlash;
@@ -238,40 +238,8 @@ mod app {
         let Ok(mut store) = FlashStore::new(flash, STM32F405_REGION, fingerprint(&config)) else {
             defmt::panic!("the flash region is not two whole sectors")
         };
-        let arm = board::ARM;
-        let mut handler = CommandHandler::new(
-            HandlerConfig::example(SYSCLK_HZ, config.controller.torque_limit),
-            SubTaskSpec::JointTarget {
-                joint: arm.subtask.joint.number(),
-                target: arm.subtask.target,
-            },
-            TrajectorySpec::Circle {
-                center: trajectory.center,
-                radius: trajectory.radius,
-                angular_rate: trajectory.angular_rate,
-                ramp_rate: trajectory.ramp_rate,
-                lead_in: 0.0,
-            },
-        );
-        match store.load() {
-            Ok(image) => {
-                let mut direct = Direct(&mut servo);
-                let mut link = Link {
-                    servo: &mut direct,
-                    store: &mut store,
-                    telemetry: &TELEMETRY,
-                };
-                match handler.restore(&image, &mut link) {
-                    Ok(()) => defmt::info!("settings and φ̂ loaded from flash"),
-                    Err(r) => defmt::warn!(
-                        "the image in flash was refused, defaults kept: {}",
-                        defmt::Display2Format(&r)
-                    ),
-                }
-            }
-            Err(StorageFailure::Empty) => defmt::info!("flash empty: the build's settings"),
-            Err(f) => defmt::warn!("flash not loaded, defaults kept: {}", defmt::Display2Format(&f)),
-        }
+        let mut handler = link::board_handler(SYSCLK_HZ, config.controller.torque_limit);
+        link::restore_at_boot(&mut handler, &mut store, &mut servo, &TELEMETRY);
 
         // The arm must be at the home pose at power-up (motor-side encoders are not absolute).
         match servo.arm(Some(board::HOME)) {
