@@ -40,8 +40,8 @@ pub mod supervision;
 pub mod trajectory;
 
 pub use control::adaptation::{
-    AdaptationConfig, Adaptive, Composite, CompositeConfig, ExactModel, ParameterBounds, ParameterLaw,
-    StepSignals,
+    AdaptationConfig, Adaptive, Composite, CompositeConfig, ExactModel, LeastSquaresGain, ParameterBounds,
+    ParameterLaw, StepSignals,
 };
 pub use control::any::{AnyController, ControllerSpec, ModelKnowledge, NullSpaceChoice};
 pub use control::config::{ControllerConfig, Gains, InputLimits};

@@ -14,7 +14,7 @@ use controller_core::identification::momentum_regressor::RegressorMatrix;
 use controller_core::model::dynamics::inertia;
 use controller_core::model::trig::JointTrig;
 use controller_core::*;
-use nalgebra::{SVector, Vector3};
+use nalgebra::{SMatrix, SVector, Vector3};
 use proptest::prelude::*;
 
 const LAMBDA: f64 = 2.0;
@@ -24,6 +24,7 @@ fn composite_config() -> CompositeConfig<f64> {
     CompositeConfig {
         filter_bandwidth: LAMBDA,
         prediction_weight: KAPPA,
+        least_squares_gain: None,
     }
 }
 
@@ -438,6 +439,7 @@ fn convergence(gamma: ParameterVector<f64>, kappa: Option<f64>, seconds: usize) 
             prediction: CompositeConfig {
                 filter_bandwidth: LAMBDA,
                 prediction_weight: k,
+                least_squares_gain: None,
             },
         },
         None => ModelKnowledge::Adaptive(adaptation),
@@ -479,4 +481,352 @@ fn composite_estimate_converges_on_exciting_motion_where_the_plain_one_does_not(
         "stays below 5 %: {composite:?}"
     );
     assert!(plain[29] > 0.2 && paper[29] > 0.2, "{plain:?} {paper:?}");
+}
+
+// ---- Composite adaptation with the least-squares gain -------------------------------------
+
+/// The least-squares gain's settings of the committed scenarios (`composite-set2`,
+/// `excite-composite`): λ = 5 rad/s, κ = 1, memory 2 s, P(0) = 20 for β and p, the paper's Γ
+/// for friction and gravity.
+fn least_squares_model<T: controller_core::scalar::Real>() -> ModelKnowledge<T> {
+    let mut adaptation = AdaptationConfig::<T>::paper();
+    for g in adaptation.gamma.iter_mut().take(6) {
+        *g = T::lit(20.0);
+    }
+    ModelKnowledge::Composite {
+        adaptation,
+        prediction: CompositeConfig {
+            filter_bandwidth: T::lit(5.0),
+            prediction_weight: T::lit(1.0),
+            least_squares_gain: Some(LeastSquaresGain {
+                memory: T::lit(2.0),
+                max_trace: T::lit(1e4),
+            }),
+        },
+    }
+}
+
+/// y = [θ, θ̇, φ̂, Z, W[τ], P (column-major)]: the closed loop of the gain form in continuous time.
+type LsState = SVector<f64, 201>;
+
+fn ls_pack(base: &State, p: &SMatrix<f64, 12, 12>) -> LsState {
+    let mut y = LsState::zeros();
+    y.fixed_rows_mut::<57>(0).copy_from(base);
+    y.fixed_rows_mut::<144>(57).copy_from_slice(p.as_slice());
+    y
+}
+
+fn ls_unpack(y: &LsState) -> (State, SMatrix<f64, 12, 12>) {
+    (
+        y.fixed_rows::<57>(0).into_owned(),
+        SMatrix::<f64, 12, 12>::from_column_slice(y.fixed_rows::<144>(57).as_slice()),
+    )
+}
+
+/// dy/dt with φ̂̇ = P(Yᵀr − κY_fᵀ(Y_fφ̂ − W[τ])) and Ṗ = μP − κPY_fᵀY_fP (that is,
+/// d(P⁻¹)/dt = −μP⁻¹ + κY_fᵀY_f) at a constant forgetting rate μ.
+fn ls_closed_loop(ctl: &AnyController<f64>, t: f64, y: &LsState, mu: f64) -> LsState {
+    let (base, p) = ls_unpack(y);
+    let (x, phi, s) = unpack(&base);
+    let (q, qd) = split(&x);
+    let ev = ctl
+        .evaluate_with(&phi, &q, &qd, &Circle::paper().sample(t))
+        .expect("evaluates");
+    let y_f = s.regressor(&geometry(), LAMBDA, &q, &qd);
+    let error = y_f * phi - s.torque;
+    let tracking = ev.regressor.transpose_times(&ev.filtered_error);
+    let rate = p * (tracking - y_f.transpose() * error * KAPPA);
+    let p_rate = p * mu - p * y_f.transpose() * y_f * p * KAPPA;
+    let filter = s.rates(&geometry(), LAMBDA, &q, &qd, &ev.torque);
+    ls_pack(&pack(&plant_rhs(&x, &ev.torque), &rate, &filter), &p_rate)
+}
+
+/// V₂ = ½eᵀe + ½rᵀMr + ½y_s² + ½φ̃ᵀP⁻¹φ̃, and the claimed
+/// V̇₂ = −eᵀαe − rᵀK_r r − k_s y_s² − ½κ‖Y_fφ̃‖² − ½μφ̃ᵀP⁻¹φ̃.
+fn ls_lyapunov(ctl: &AnyController<f64>, y: &LsState, t: f64, mu: f64) -> (f64, f64) {
+    let (base, p) = ls_unpack(y);
+    let (x, phi, s) = unpack(&base);
+    let (q, qd) = split(&x);
+    let ev = ctl
+        .evaluate_with(&phi, &q, &qd, &Circle::paper().sample(t))
+        .expect("evaluates");
+    let m = inertia(&params(), &JointTrig::new(&q));
+    let (e, r, ys) = (ev.task_error, ev.filtered_error, ev.reference.subtask_value);
+    let tilde = phi - params().to_vector();
+    let information = p.try_inverse().expect("P is positive definite");
+    let weighted = tilde.dot(&(information * tilde));
+    let v = 0.5 * e.dot(&e) + 0.5 * r.dot(&(m * r)) + 0.5 * ys * ys + 0.5 * weighted;
+    let y_f = s.regressor(&geometry(), LAMBDA, &q, &qd);
+    let k_s = ctl.config().gains.k_s;
+    let claimed = -10.0 * e.dot(&e)
+        - 20.0 * r.dot(&r)
+        - k_s * ys * ys
+        - 0.5 * KAPPA * (y_f * tilde).norm_squared()
+        - 0.5 * mu * weighted;
+    (v, claimed)
+}
+
+fn ls_v_dot(ctl: &AnyController<f64>, y: &LsState, t: f64, mu: f64) -> f64 {
+    let rhs = |t: f64, y: &LsState| ls_closed_loop(ctl, t, y, mu);
+    let diff = |h: f64| {
+        let fwd = rk4(&rhs, t, y, h);
+        let bwd = rk4(&rhs, t, y, -h);
+        (ls_lyapunov(ctl, &fwd, t + h, mu).0 - ls_lyapunov(ctl, &bwd, t - h, mu).0) / (2.0 * h)
+    };
+    let h = 5e-7;
+    (4.0 * diff(h / 2.0) - diff(h)) / 3.0
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(60))]
+
+    #[test]
+    fn least_squares_gain_closed_loop_satisfies_its_lyapunov_identity(
+        q in (-3.0..3.0f64, 0.2..2.9f64, 0.2..2.9f64), qd in (-1.5..1.5f64, -1.5..1.5f64, -1.5..1.5f64),
+        zq in (-3.0..3.0f64, 0.2..2.9f64, 0.2..2.9f64), zqd in (-1.5..1.5f64, -1.5..1.5f64, -1.5..1.5f64),
+        scale in proptest::collection::vec(0.0..2.0f64, 12),
+        factor in proptest::collection::vec(-1.0..1.0f64, 144),
+        mu in 0.0..1.0f64, t in 0.0..50.0f64,
+        law in prop_oneof![Just(NullSpaceChoice::None), Just(asymptotic())]) {
+        // The README's claim for the gain form, V₂ = V₁ + ½φ̃ᵀP⁻¹φ̃, along the exact loop; P a
+        // random symmetric positive definite matrix (AAᵀ + 0.05·I, A with entries in ±1).
+        let ctl = AnyController::new(composite_spec(law, 1e-4)).expect("valid");
+        let phi = params().to_vector().component_mul(&ParameterVector::from_column_slice(&scale));
+        let base = consistent(
+            Vector3::new(q.0, q.1, q.2), Vector3::new(qd.0, qd.1, qd.2), phi,
+            (Vector3::new(zq.0, zq.1, zq.2), Vector3::new(zqd.0, zqd.1, zqd.2)),
+        );
+        let a = SMatrix::<f64, 12, 12>::from_column_slice(&factor);
+        let p = a * a.transpose() + SMatrix::<f64, 12, 12>::identity() * 0.05;
+        let y = ls_pack(&base, &p);
+        let (x, _, _) = unpack(&base);
+        let (qv, qdv) = split(&x);
+        let ev = ctl.evaluate_with(&phi, &qv, &qdv, &Circle::paper().sample(t)).expect("evaluates");
+        prop_assume!(!ev.flags().singular && !ev.flags().subtask_degenerate);
+        let (_, claimed) = ls_lyapunov(&ctl, &y, t, mu);
+        prop_assume!(claimed.abs() < 1e5);
+        let measured = ls_v_dot(&ctl, &y, t, mu);
+        prop_assert!(claimed <= 0.0);
+        prop_assert!((measured - claimed).abs() < 1e-6 * (1.0 + claimed.abs()),
+            "dV₂/dt = {measured}, claimed {claimed}");
+    }
+}
+
+#[test]
+fn least_squares_gain_lyapunov_identity_fails_for_the_wrong_sign_of_the_prediction_term() {
+    // The identity must be able to fail: with φ̂̇ = P(Yᵀr + κY_fᵀ(Y_fφ̂ − W[τ])) V̇₂ gains
+    // 2κ‖Y_fφ̃‖² over the claim, and here V₂ grows.
+    let ctl = AnyController::new(composite_spec(asymptotic(), 1e-4)).expect("valid");
+    let (q, t) = (Vector3::new(0.1, 1.0, 1.5), 3.0);
+    let phi = params().to_vector() * 0.5;
+    let qd = ctl
+        .evaluate_with(&phi, &q, &Vector3::zeros(), &Circle::paper().sample(t))
+        .expect("evaluates")
+        .reference
+        .velocity;
+    let base = consistent(
+        q,
+        qd,
+        phi,
+        (Vector3::new(-0.4, 1.1, 0.9), Vector3::new(0.8, -0.5, 0.2)),
+    );
+    let p = SMatrix::<f64, 12, 12>::from_diagonal(&AdaptationConfig::<f64>::paper().gamma);
+    let (mu, y) = (0.5, ls_pack(&base, &p));
+    let (_, claimed) = ls_lyapunov(&ctl, &y, t, mu);
+    let right = ls_v_dot(&ctl, &y, t, mu);
+    let flipped = |t: f64, y: &LsState| {
+        let mut d = ls_closed_loop(&ctl, t, y, mu);
+        let (base, p) = ls_unpack(y);
+        let (x, phi, s) = unpack(&base);
+        let (q, qd) = split(&x);
+        let y_f = s.regressor(&geometry(), LAMBDA, &q, &qd);
+        let twice = p * y_f.transpose() * (y_f * phi - s.torque) * (2.0 * KAPPA);
+        let rate = d.fixed_rows::<12>(6) + twice;
+        d.fixed_rows_mut::<12>(6).copy_from(&rate);
+        d
+    };
+    let diff = |h: f64| {
+        let fwd = rk4(&flipped, t, &y, h);
+        let bwd = rk4(&flipped, t, &y, -h);
+        (ls_lyapunov(&ctl, &fwd, t + h, mu).0 - ls_lyapunov(&ctl, &bwd, t - h, mu).0) / (2.0 * h)
+    };
+    let wrong = (4.0 * diff(2.5e-7) - diff(5e-7)) / 3.0;
+    let (_, _, s) = unpack(&base);
+    let y_f = s.regressor(&geometry(), LAMBDA, &q, &qd);
+    let prediction = KAPPA * (y_f * (phi - params().to_vector())).norm_squared();
+    println!("V̇₂ claimed {claimed:.4}, law {right:.4}, wrong sign {wrong:.4}; κ‖Y_fφ̃‖² = {prediction:.4}");
+    assert!((right - claimed).abs() < 1e-6 * (1.0 + claimed.abs()));
+    assert!(
+        prediction > 1.0,
+        "the state must make the term count: {prediction}"
+    );
+    assert!(
+        (wrong - (claimed + 2.0 * prediction)).abs() < 1e-6 * (1.0 + wrong.abs()),
+        "{wrong}"
+    );
+    assert!(wrong > 0.0, "with the wrong sign V₂ grows here: {wrong}");
+}
+
+#[test]
+fn least_squares_gain_step_is_the_information_form_update() {
+    // On a prediction tick of a settled filter the sampled law must give, with
+    // φ₀ = φ̂ₖ + T_sPₖYₖᵀrₖ, μ the bounded-gain forgetting and 1/σ² = 2T_sκ:
+    // Pₖ₊₁⁻¹ = μPₖ⁻¹ + 2T_sκY_fᵀY_f and φ̂ₖ₊₁ = Pₖ₊₁(μPₖ⁻¹φ₀ + 2T_sκY_fᵀW[τ]) (the batch
+    // least-squares form of the three sequential rank-one updates it runs); on every other
+    // tick φ̂ₖ₊₁ = φ₀ and P unchanged.
+    let period = 1e-4;
+    let mut spec = composite_spec(asymptotic(), period);
+    spec.model = least_squares_model();
+    let lambda = 5.0;
+    let mut ctl = AnyController::new(spec).expect("valid");
+    let circle = Circle::paper();
+    let mut x = SVector::<f64, 6>::from([0.1, 0.5, 1.5, 0.0, 0.0, 0.0]);
+    let settle = (7.0 / (lambda * period)).ceil() as usize;
+    let (memory, max_trace, kappa) = (2.0, 1e4, 1.0);
+    let min_forgetting = (-2.0 * period / memory).exp();
+    let (mut checked, mut largest) = (0, 0.0f64);
+    for k in 0..settle + 300 {
+        let t = k as f64 * period;
+        let (q, qd) = split(&x);
+        let phi = *ctl.parameters();
+        let law = ctl.composite().expect("composite");
+        let p = *law.gain();
+        let filter_tick = law.filter().is_filter_tick();
+        let latest = *law.filter().latest();
+        let desired = circle.sample(t);
+        let ev = ctl.evaluate_with(&phi, &q, &qd, &desired).expect("evaluates");
+        let tau = ctl.step(&q, &qd, &desired).expect("step").torque;
+        let phi0 = phi + p * ev.regressor.transpose_times(&ev.filtered_error) * period;
+        let law = ctl.composite().expect("composite");
+        let (phi1, p1) = (*ctl.parameters(), *law.gain());
+        // The filter's sample this tick's update used: staged on the filter tick before.
+        let sample = if filter_tick {
+            latest
+        } else {
+            *law.filter().latest()
+        };
+        if k >= settle && !filter_tick {
+            let mu =
+                (1.0 - (1.0 - min_forgetting) * (1.0 - p.trace() / max_trace)).clamp(min_forgetting, 1.0);
+            let y_f = sample.regressor.matrix();
+            let weight = 2.0 * period * kappa;
+            let info0 = p.try_inverse().expect("invertible") * mu;
+            let info1 = info0 + y_f.transpose() * y_f * weight;
+            let p_expected = info1.try_inverse().expect("invertible");
+            let phi_expected = p_expected * (info0 * phi0 + y_f.transpose() * sample.torque * weight);
+            let dp = (p1 - p_expected).amax() / p_expected.amax();
+            let dphi = (phi1 - phi_expected).amax() / (1.0 + phi_expected.amax());
+            assert!(dp < 1e-9 && dphi < 1e-9, "tick {k}: ΔP {dp:e}, Δφ̂ {dphi:e}");
+            largest = largest.max((phi_expected - phi0).amax());
+            checked += 1;
+        } else {
+            assert!((phi1 - phi0).amax() <= 1e-12 * (1.0 + phi0.amax()), "tick {k}");
+            assert_eq!(p1, p, "tick {k}: P moves only on prediction ticks");
+        }
+        x = rk4(&|_t, s: &SVector<f64, 6>| plant_rhs(s, &tau), t, &x, period);
+    }
+    assert!(checked >= 150);
+    assert!(
+        largest > 1e-6,
+        "the measurement update must move φ̂ here: {largest:e}"
+    );
+}
+
+/// Set 2 at 10 kHz (the paper's circle, sub-task θ₂ → 1, φ̂(0) = 0) for 50 s with `model`:
+/// max ‖e‖ after 10 s, and ‖φ̂ − φ‖/‖φ‖ without f_d2 at the end (θ₂ is held, so f_d2 is
+/// not excited).
+fn set2_run<T: controller_core::scalar::Real>(model: ModelKnowledge<T>) -> (f64, f64) {
+    let period = 1e-4;
+    let mut spec = ControllerSpec::<T>::paper_adaptive(T::lit(period));
+    spec.model = model;
+    let mut ctl = AnyController::new(spec).expect("valid");
+    let circle = Circle::<T>::paper();
+    let mut x = SVector::<f64, 6>::from([0.1, 0.5, 1.5, 0.0, 0.0, 0.0]);
+    let mut worst = 0.0f64;
+    for k in 0..500_000usize {
+        let t = k as f64 * period;
+        let (q, qd) = split(&x);
+        let out = ctl
+            .step(&q.map(T::lit), &qd.map(T::lit), &circle.sample(T::lit(t)))
+            .expect("step");
+        if t >= 10.0 {
+            worst = worst.max(out.task_error.map(|v| v.to_f64()).norm());
+        }
+        let tau = out.torque.map(|v| v.to_f64());
+        x = rk4(&|_t, s: &SVector<f64, 6>| plant_rhs(s, &tau), t, &x, period);
+    }
+    let mut tilde = ctl.parameters().map(|v| v.to_f64()) - params().to_vector();
+    let mut truth = params().to_vector();
+    tilde[7] = 0.0;
+    truth[7] = 0.0;
+    (worst, tilde.norm() / truth.norm())
+}
+
+#[test]
+fn least_squares_composite_tracks_set_2_better_than_the_plain_law() {
+    // The issue's target: tracking no worse than the plain law on the paper's scenario. The
+    // Γ-gain composite law fails it (README "Composite adaptation": its prediction term
+    // penalises the fast φ̂ variation by which the plain law tracks here); the least-squares
+    // gain meets it, in f64 and in the firmware's f32.
+    let plain = set2_run::<f64>(ModelKnowledge::Adaptive(AdaptationConfig::paper()));
+    let gradient = set2_run::<f64>(ModelKnowledge::Composite {
+        adaptation: AdaptationConfig::paper(),
+        prediction: CompositeConfig {
+            filter_bandwidth: 2.0,
+            prediction_weight: 1.0,
+            least_squares_gain: None,
+        },
+    });
+    let least_squares = set2_run::<f64>(least_squares_model());
+    let least_squares32 = set2_run::<f32>(least_squares_model());
+    println!(
+        "set 2, max ‖e‖ after 10 s / ‖φ̂ − φ‖/‖φ‖ without f_d2 at 50 s: plain {:.3e} m / {:.3}, \
+         Γ-gain composite {:.3e} m / {:.3}, least-squares composite {:.3e} m / {:.4} (f32: {:.3e} m / {:.4})",
+        plain.0,
+        plain.1,
+        gradient.0,
+        gradient.1,
+        least_squares.0,
+        least_squares.1,
+        least_squares32.0,
+        least_squares32.1
+    );
+    assert!(least_squares.0 < plain.0 && least_squares32.0 < plain.0);
+    assert!(
+        gradient.0 > plain.0,
+        "the Γ-gain form's failure this test documents"
+    );
+    // The estimate converges too (the plain law's does not: it tracks by moving φ̂).
+    assert!(least_squares.1 < 0.02 && least_squares32.1 < 0.02 && plain.1 > 0.5);
+}
+
+#[test]
+fn least_squares_gain_settings_are_checked_and_named() {
+    let with = |memory: f64, max_trace: f64| {
+        let mut spec = composite_spec(asymptotic(), 1e-4);
+        if let ModelKnowledge::Composite { prediction, .. } = &mut spec.model {
+            prediction.least_squares_gain = Some(LeastSquaresGain { memory, max_trace });
+        }
+        AnyController::new(spec).err()
+    };
+    assert_eq!(with(2.0, 1e4), None);
+    assert_eq!(
+        with(0.0, 1e4),
+        Some(ConfigError::NotPositive(
+            "model.composite.prediction.least_squares_gain.memory"
+        ))
+    );
+    assert_eq!(
+        with(2.0, f64::NAN),
+        Some(ConfigError::NotPositive(
+            "model.composite.prediction.least_squares_gain.max_trace"
+        ))
+    );
+    // P(0) = Γ (trace 132.5 for the paper's Γ) must lie inside the bound.
+    assert_eq!(
+        with(2.0, 100.0),
+        Some(ConfigError::Inconsistent(
+            "model.composite.prediction.least_squares_gain.max_trace"
+        ))
+    );
 }

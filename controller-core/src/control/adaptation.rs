@@ -6,9 +6,11 @@ use super::config::ControllerConfig;
 use crate::error::{ConfigError, StepError};
 use crate::identification::compact_filter::CompactFilter;
 use crate::identification::filtered_regressor::FilterState;
+use crate::identification::recursive_least_squares::{absorb, bounded_forgetting, Covariance};
 use crate::model::params::{ArmGeometry, DynamicParameters, ParameterVector, PARAMETER_COUNT};
 use crate::model::regressor::Regressor;
 use crate::model::trig::JointTrig;
+use crate::scalar::all_finite;
 use crate::scalar::Real;
 use nalgebra::Vector3;
 
@@ -293,6 +295,23 @@ impl<T: Real> Adaptive<T> {
         if finite != T::zero() {
             return Err(StepError::Numerical);
         }
+        let limited = self.project_array(&mut next);
+        self.estimate = ParameterVector::from(next);
+        Ok(limited)
+    }
+
+    /// Clips `estimate` into the box, if any; returns whether it acted.
+    #[inline(always)]
+    fn project(&self, estimate: &mut ParameterVector<T>) -> bool {
+        let mut next: [T; PARAMETER_COUNT] = (*estimate).into();
+        let limited = self.project_array(&mut next);
+        *estimate = ParameterVector::from(next);
+        limited
+    }
+
+    /// [`Self::project`] on a plain array.
+    #[inline(always)]
+    fn project_array(&self, next: &mut [T; PARAMETER_COUNT]) -> bool {
         let mut limited = false;
         if let Some(b) = &self.config.bounds {
             let (lower, upper): ([T; PARAMETER_COUNT], [T; PARAMETER_COUNT]) =
@@ -308,8 +327,7 @@ impl<T: Real> Adaptive<T> {
                 };
             }
         }
-        self.estimate = ParameterVector::from(next);
-        Ok(limited)
+        limited
     }
 }
 
@@ -317,7 +335,10 @@ impl<T: Real> Adaptive<T> {
 /// prediction error and its weight against the tracking error.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+#[cfg_attr(
+    feature = "serde",
+    serde(deny_unknown_fields, bound(deserialize = "T: serde::Deserialize<'de>"))
+)]
 pub struct CompositeConfig<T> {
     /// λ, rad/s. Keep it small (a few rad/s): Y_f = λY_p + Z passes the measured θ̇ straight
     /// through, so velocity noise σ enters the regressor as λσ (a bias on the inertial lumps
@@ -325,6 +346,24 @@ pub struct CompositeConfig<T> {
     pub filter_bandwidth: T,
     /// κ ≥ 0, rad/(N·m·s): how much the prediction error counts against the tracking error.
     pub prediction_weight: T,
+    /// `None`: the gain is Γ. `Some`: the gain of recursive least squares (Slotine & Li),
+    /// φ̂̇ = P(Yᵀr − κY_fᵀ(Y_fφ̂ − W[τ])) with d(P⁻¹)/dt = −μP⁻¹ + κY_fᵀY_f from P(0) = Γ —
+    /// a gain that follows the excitation, so ill-conditioned directions converge as fast as
+    /// well-conditioned ones (README "Composite adaptation").
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub least_squares_gain: Option<LeastSquaresGain<T>>,
+}
+
+/// The least-squares gain P of composite adaptation, with bounded-gain forgetting
+/// (μ = (1 − tr P/tr_max)/memory, so P cannot wind up when the motion stops exciting).
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
+pub struct LeastSquaresGain<T> {
+    /// s, > 0: how long the data is remembered while P is small (the forgetting time constant).
+    pub memory: T,
+    /// tr_max ≥ tr Γ: the bound on tr P, where forgetting stops.
+    pub max_trace: T,
 }
 
 impl<T: Real> CompositeConfig<T> {
@@ -341,6 +380,18 @@ impl<T: Real> CompositeConfig<T> {
             return Err(ConfigError::Negative(
                 "model.composite.prediction.prediction_weight",
             ));
+        }
+        if let Some(g) = &self.least_squares_gain {
+            if !(g.memory.finite() && g.memory > T::zero()) {
+                return Err(ConfigError::NotPositive(
+                    "model.composite.prediction.least_squares_gain.memory",
+                ));
+            }
+            if !(g.max_trace.finite() && g.max_trace > T::zero()) {
+                return Err(ConfigError::NotPositive(
+                    "model.composite.prediction.least_squares_gain.max_trace",
+                ));
+            }
         }
         Ok(())
     }
@@ -376,6 +427,14 @@ pub struct Composite<T: Real> {
     filter: CompactFilter<T>,
     /// −κ.
     weight: T,
+    /// P of the least-squares gain (diag Γ, unused, with the Γ gain).
+    covariance: Covariance<T>,
+    /// T_s, s.
+    period: T,
+    /// μ_min = e^{−2T_s/memory}: the forgetting per measurement update while P is small.
+    forgetting: T,
+    /// 1/(2T_sκ): each row's equation-error variance in the discrete measurement update.
+    row_variance: T,
 }
 
 impl<T: Real> Composite<T> {
@@ -387,6 +446,10 @@ impl<T: Real> Composite<T> {
             geometry: ArmGeometry::paper(),
             filter: CompactFilter::unprepared(),
             weight: -composite.prediction_weight,
+            covariance: Covariance::from_diagonal(&adaptation.gamma),
+            period: T::zero(),
+            forgetting: T::one(),
+            row_variance: T::one(),
         }
     }
 
@@ -403,6 +466,11 @@ impl<T: Real> Composite<T> {
     /// The filter (its tick count, whether it has settled).
     pub fn filter(&self) -> &CompactFilter<T> {
         &self.filter
+    }
+
+    /// P of the least-squares gain now (diag Γ, constant, with the Γ gain).
+    pub fn gain(&self) -> &Covariance<T> {
+        &self.covariance
     }
 
     /// The prediction part of φ̂̇, −Γκ Y_fᵀ(Y_f φ̂ − W[τ]), at the continuous-time filter state
@@ -427,12 +495,68 @@ impl<T: Real> Composite<T> {
     }
 }
 
+impl<T: Real> Composite<T> {
+    /// The update with the least-squares gain: φ̂ₖ₊₁ = φ̂ₖ + T_s Pₖ Yₖᵀrₖ every tick, and on a
+    /// prediction tick of a settled filter the measurement update of (P, φ̂) by Y_f, W[τ] of
+    /// the filter tick before it — the exact discrete form of −κPY_fᵀ(Y_fφ̂ − W[τ]) and of
+    /// d(P⁻¹)/dt = −μP⁻¹ + κY_fᵀY_f over the two ticks it stands for (each row weighted
+    /// 1/σ² = 2T_sκ), after P ← P/μ (bounded-gain forgetting).
+    #[inline(always)]
+    fn update_least_squares(
+        &mut self,
+        gain: &LeastSquaresGain<T>,
+        regressor: &Regressor<T>,
+        filtered_error: &Vector3<T>,
+        signals: &StepSignals<'_, T>,
+        saturated: bool,
+    ) -> Result<bool, StepError> {
+        let filter_tick = self.filter.is_filter_tick();
+        self.filter.stage(signals.trig, signals.theta_dot, signals.torque);
+        if saturated && self.adaptive.config.freeze_when_saturated {
+            self.filter.commit();
+            return Ok(true);
+        }
+        let direction = regressor.transpose_times(filtered_error);
+        let mut covariance = self.covariance;
+        let mut estimate = self.adaptive.estimate + (covariance * direction) * self.period;
+        if !filter_tick && self.filter.settled() && self.composite.prediction_weight > T::zero() {
+            let forgetting = bounded_forgetting(covariance.trace(), gain.max_trace, self.forgetting);
+            let sample = self.filter.latest();
+            let variance = [self.row_variance; 3];
+            absorb(
+                &mut covariance,
+                &mut estimate,
+                &sample.regressor.matrix(),
+                &sample.torque,
+                variance,
+                forgetting,
+            )
+            .map_err(|_| StepError::Numerical)?;
+        }
+        if !all_finite(estimate.iter().copied()) {
+            return Err(StepError::Numerical);
+        }
+        let limited = self.adaptive.project(&mut estimate);
+        self.covariance = covariance;
+        self.adaptive.estimate = estimate;
+        self.filter.commit();
+        Ok(limited)
+    }
+}
+
 impl<T: Real> ParameterLaw<T> for Composite<T> {
     const ADAPTIVE: bool = true;
 
     fn validate(&self) -> Result<(), ConfigError> {
         self.adaptive.validate()?;
-        self.composite.validate()
+        self.composite.validate()?;
+        match &self.composite.least_squares_gain {
+            // P(0) = Γ must lie inside the bound.
+            Some(g) if self.adaptive.config.gamma.sum() > g.max_trace => Err(ConfigError::Inconsistent(
+                "model.composite.prediction.least_squares_gain.max_trace",
+            )),
+            _ => Ok(()),
+        }
     }
 
     fn prepare(&mut self, config: &ControllerConfig<T>) -> Result<(), ConfigError> {
@@ -446,6 +570,18 @@ impl<T: Real> ParameterLaw<T> for Composite<T> {
         self.geometry = config.geometry;
         self.filter = filter;
         self.weight = -self.composite.prediction_weight;
+        self.period = config.sample_period;
+        self.covariance = Covariance::from_diagonal(&self.adaptive.config.gamma);
+        if let Some(g) = &self.composite.least_squares_gain {
+            let two_periods = 2.0 * config.sample_period.to_f64();
+            self.forgetting = T::lit(libm::exp(-two_periods / g.memory.to_f64()));
+            let kappa = self.composite.prediction_weight.to_f64();
+            self.row_variance = if kappa > 0.0 {
+                T::lit(1.0 / (two_periods * kappa))
+            } else {
+                T::one()
+            };
+        }
         Ok(())
     }
 
@@ -475,6 +611,9 @@ impl<T: Real> ParameterLaw<T> for Composite<T> {
         signals: &StepSignals<'_, T>,
         saturated: bool,
     ) -> Result<bool, StepError> {
+        if let Some(gain) = self.composite.least_squares_gain {
+            return self.update_least_squares(&gain, regressor, filtered_error, signals, saturated);
+        }
         let term = self.filter.prediction_term(
             signals.trig,
             signals.theta_dot,

@@ -29,6 +29,9 @@
 //! With the gain of recursive least squares instead of Γ — φ̂̇ = P(Yᵀr − κY_fᵀε) with
 //! d(P⁻¹)/dt = −μ(t)P⁻¹ + κY_fᵀY_f and V₂ = V₁ + ½φ̃ᵀP⁻¹φ̃ — the same steps give
 //! V̇₂ = −eᵀαe − rᵀK_r r − k_s y_s² − ½κ‖Y_fφ̃‖² − ½μφ̃ᵀP⁻¹φ̃ ≤ 0.
+//! That form is `CompositeConfig::least_squares_gain` (`Composite::update_least_squares`:
+//! P(0) = Γ, bounded-gain forgetting, the measurement update of [`super::recursive_least_squares::absorb`]);
+//! `tests/composite.rs` checks this identity too, with P in the integrated state.
 //!
 //! # What a sampled-data law must feed it
 //!

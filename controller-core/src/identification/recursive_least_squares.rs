@@ -98,39 +98,17 @@ impl<T: Real> RecursiveLeastSquares<T> {
         regressor: &RegressorMatrix<T>,
         measurement: &Vector3<T>,
     ) -> Result<RlsStep<T>, IdentificationError> {
-        if !all_finite(regressor.iter().chain(measurement.iter()).copied()) {
-            return Err(IdentificationError::NonFinite(Signal::Regression));
-        }
         let c = &self.config;
-        let ratio = self.covariance.trace() / c.max_trace;
-        let mut forgetting = T::one() - (T::one() - c.forgetting) * (T::one() - ratio);
-        if forgetting < c.forgetting {
-            forgetting = c.forgetting;
-        }
-        if forgetting > T::one() {
-            forgetting = T::one();
-        }
+        let forgetting = bounded_forgetting(self.covariance.trace(), c.max_trace, c.forgetting);
         let prediction_error = measurement - regressor * self.estimate;
-        let mut p = self.covariance / forgetting;
-        let mut phi = self.estimate;
-        for ((row, y), variance) in regressor.row_iter().zip(measurement.iter()).zip(c.noise_variance) {
-            let row = row.transpose();
-            let gain = p * row;
-            let innovation_variance = variance + row.dot(&gain);
-            if !(innovation_variance.finite() && innovation_variance > T::zero()) {
-                return Err(IdentificationError::Numerical);
-            }
-            let inverse = T::one() / innovation_variance;
-            phi += gain * ((*y - row.dot(&phi)) * inverse);
-            // g gᵀ is exactly symmetric (gᵢgⱼ = gⱼgᵢ), so P stays exactly symmetric.
-            p -= (gain * gain.transpose()) * inverse;
-        }
-        let positive = p.diagonal().iter().all(|d| *d > T::zero());
-        if !(positive && all_finite(p.iter().chain(phi.iter()).copied())) {
-            return Err(IdentificationError::Numerical);
-        }
-        self.covariance = p;
-        self.estimate = phi;
+        absorb(
+            &mut self.covariance,
+            &mut self.estimate,
+            regressor,
+            measurement,
+            c.noise_variance,
+            forgetting,
+        )?;
         Ok(RlsStep {
             prediction_error,
             forgetting,
@@ -151,4 +129,74 @@ impl<T: Real> RecursiveLeastSquares<T> {
     pub fn config(&self) -> &RlsConfig<T> {
         &self.config
     }
+}
+
+/// μ of bounded-gain forgetting (see the module): 1 − (1 − μ_min)(1 − tr P/tr_max), clipped
+/// to [μ_min, 1].
+#[inline(always)]
+pub fn bounded_forgetting<T: Real>(trace: T, max_trace: T, min: T) -> T {
+    let mu = T::one() - (T::one() - min) * (T::one() - trace / max_trace);
+    if mu < min {
+        min
+    } else if mu > T::one() {
+        T::one()
+    } else {
+        mu
+    }
+}
+
+/// One measurement update of (P, φ̂): P ← P/μ, then the three rows of W[τ] = Y_f φ one after
+/// the other (three rank-one updates, no 3×3 inverse), row i with equation-error variance
+/// σᵢ²: k = Py, s = σᵢ² + yᵀk, φ̂ ← φ̂ + k(zᵢ − yᵀφ̂)/s, P ← P − kkᵀ/s. P stays exactly
+/// symmetric ((kᵢkⱼ)/s = (kⱼkᵢ)/s). Refused, with P and φ̂ unchanged, on non-finite input or
+/// if a diagonal entry of P would turn negative.
+pub fn absorb<T: Real>(
+    covariance: &mut Covariance<T>,
+    estimate: &mut ParameterVector<T>,
+    regressor: &RegressorMatrix<T>,
+    measurement: &Vector3<T>,
+    noise_variance: [T; 3],
+    forgetting: T,
+) -> Result<(), IdentificationError> {
+    if !all_finite(regressor.iter().chain(measurement.iter()).copied()) {
+        return Err(IdentificationError::NonFinite(Signal::Regression));
+    }
+    // Plain arrays (P is symmetric: its columns are its rows), so the loops index nothing.
+    let mut p: [[T; PARAMETER_COUNT]; PARAMETER_COUNT] = (*covariance / forgetting).into();
+    let mut phi: [T; PARAMETER_COUNT] = (*estimate).into();
+    for ((row, z), variance) in regressor.row_iter().zip(measurement.iter()).zip(noise_variance) {
+        let mut y = [T::zero(); PARAMETER_COUNT];
+        for (yi, r) in y.iter_mut().zip(row.iter()) {
+            *yi = *r;
+        }
+        let dot = |a: &[T; PARAMETER_COUNT], b: &[T; PARAMETER_COUNT]| {
+            a.iter().zip(b).fold(T::zero(), |acc, (x, w)| acc + *x * *w)
+        };
+        let mut gain = [T::zero(); PARAMETER_COUNT];
+        for (g, column) in gain.iter_mut().zip(p.iter()) {
+            *g = dot(column, &y);
+        }
+        let innovation_variance = variance + dot(&y, &gain);
+        if !(innovation_variance.finite() && innovation_variance > T::zero()) {
+            return Err(IdentificationError::Numerical);
+        }
+        let inverse = T::one() / innovation_variance;
+        let step = (*z - dot(&y, &phi)) * inverse;
+        for (x, g) in phi.iter_mut().zip(gain) {
+            *x += g * step;
+        }
+        for (column, gj) in p.iter_mut().zip(gain) {
+            for (entry, gi) in column.iter_mut().zip(gain) {
+                *entry -= (gi * gj) * inverse;
+            }
+        }
+    }
+    let updated = Covariance::from(p);
+    let positive = updated.diagonal().iter().all(|d| *d >= T::zero());
+    if !(positive && all_finite(updated.iter().chain(phi.iter()).copied())) {
+        return Err(IdentificationError::Numerical);
+    }
+    *covariance = updated;
+    *estimate = ParameterVector::from(phi);
+    Ok(())
 }

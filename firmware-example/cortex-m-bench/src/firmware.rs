@@ -168,6 +168,7 @@ impl Identification {
             CompositeConfig {
                 filter_bandwidth: BENCH_COMPOSITE_BANDWIDTH,
                 prediction_weight: 0.1,
+                least_squares_gain: None,
             },
         );
         law.set_parameters(adaptive_estimate()).ok()?;

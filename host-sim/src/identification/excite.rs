@@ -475,6 +475,7 @@ pub fn composite_scenario(base: &Scenario, prediction: &Prediction) -> Scenario 
         prediction: CompositeConfig {
             filter_bandwidth: COMPOSITE_BANDWIDTH,
             prediction_weight: COMPOSITE_WEIGHT,
+            least_squares_gain: None,
         },
     };
     s
