@@ -231,6 +231,10 @@ pub const BUILTIN: &[(&str, &str)] = &[
     ),
     ("composite-set2", include_str!("../scenarios/composite-set2.toml")),
     (
+        "composite-set2-gradient",
+        include_str!("../scenarios/composite-set2-gradient.toml"),
+    ),
+    (
         "excite-validation",
         include_str!("../scenarios/excite-validation.toml"),
     ),

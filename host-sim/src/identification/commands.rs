@@ -64,8 +64,8 @@ pub fn excite(
         noise_seed,
     );
     let command = excite::command_line(name, (seed, noise_seed), &options, with_composite);
-    let composite = excite::composite_scenario(&s, &d.prediction);
-    let payload = excite::composite_payload_scenario(&s, &d.prediction, duration / 2.0);
+    let composite = excite::composite_scenario(&s);
+    let payload = excite::composite_payload_scenario(&s, duration / 2.0);
     let written = if with_composite {
         vec![&s, &composite, &payload]
     } else {

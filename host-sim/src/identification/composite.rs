@@ -1,8 +1,9 @@
 //! `host-sim composite`: composite adaptation against the plain law, measured. Runs the
-//! exciting trajectory (`excite-composite`, and the same with the prediction term dropped) and
-//! set 2 at 10 kHz (`composite-set2` against `paper-set2-sampled-10k`), and writes
-//! `composite.json`, `COMPOSITE.md` and the ‖φ̂ − φ‖/‖φ‖ figure; and the 1 kg payload step on
-//! the exciting trajectory (`excite-composite-payload`).
+//! exciting trajectory (`excite-composite`, and the same with the prediction term dropped),
+//! set 2 at 10 kHz (`composite-set2` with the least-squares gain, `composite-set2-gradient`
+//! with the gain Γ, against `paper-set2-sampled-10k`) and the 1 kg payload step on the
+//! exciting trajectory (`excite-composite-payload`, and its plain-law version), and writes
+//! `composite.json`, `COMPOSITE.md` and the ‖φ̂ − φ‖/‖φ‖ figure.
 
 use crate::plots::{save, Chart, Legend, Series, PALETTE};
 use crate::scenario::{self, Scenario};
@@ -57,6 +58,10 @@ pub struct PayloadMetrics {
     pub final_relative_errors: [f64; 12],
     /// φ_new,ᵢ − φᵢ: what the payload changed.
     pub change: [f64; 12],
+    /// max ‖e‖ in the 5 s after the step, m: composite adaptation …
+    pub max_task_error_after_step: f64,
+    /// … and the plain law with the same Γ (the prediction term dropped), m.
+    pub plain_max_task_error_after_step: f64,
 }
 
 /// Everything `host-sim composite` measured.
@@ -64,15 +69,17 @@ pub struct PayloadMetrics {
 pub struct CompositeReport {
     /// Exciting trajectory: composite, then the plain law with the same Γ.
     pub exciting: [RunMetrics; 2],
-    /// Set 2 at 10 kHz: composite, then the plain law.
-    pub set2: [RunMetrics; 2],
+    /// Set 2 at 10 kHz: composite with the least-squares gain, composite with the gain Γ, the
+    /// plain law.
+    pub set2: [RunMetrics; 3],
     /// The 1 kg payload step on the exciting trajectory.
     pub payload: PayloadMetrics,
-    /// Γ of the exciting composite run.
+    /// P(0) of the exciting composite run (its `gamma`).
     pub exciting_gamma: [f64; 12],
     /// Whether the exciting composite run meets the target (below 5 % by 30 s, staying).
     pub exciting_target_met: bool,
-    /// Whether composite set 2 tracks no worse than the plain law (max ‖e‖ after 10 s).
+    /// Whether composite set 2 (least-squares gain) tracks no worse than the plain law (max ‖e‖
+    /// after 10 s).
     pub set2_tracking_no_worse: bool,
 }
 
@@ -161,6 +168,17 @@ fn measure_payload(s: &Scenario) -> Result<PayloadMetrics, String> {
         _ => None,
     };
     let final_phi = r.samples.last().map_or([f64::NAN; 12], |x| x.phihat);
+    let excursion = |samples: &[Sample]| {
+        samples
+            .iter()
+            .filter(|x| x.t > step.time && x.t <= step.time + 5.0)
+            .map(|x| x.e[0].hypot(x.e[1]))
+            .fold(0.0, f64::max)
+    };
+    let plain = sim::run(&plain_version(s), RunOptions::default())?;
+    if !matches!(plain.outcome, sim::Outcome::Completed) {
+        return Err(format!("{}-plain: {:?}", s.name, plain.outcome));
+    }
     Ok(PayloadMetrics {
         mass: step.mass,
         time: step.time,
@@ -173,26 +191,41 @@ fn measure_payload(s: &Scenario) -> Result<PayloadMetrics, String> {
         settle_time,
         final_relative_errors: core::array::from_fn(|i| (final_phi[i] - truth[i]) / truth[i]),
         change: core::array::from_fn(|i| truth[i] - before[i]),
+        max_task_error_after_step: excursion(&r.samples),
+        plain_max_task_error_after_step: excursion(&plain.samples),
     })
 }
 
-fn error_series(s: &Scenario, samples: &[Sample]) -> Result<Vec<(f64, f64)>, String> {
-    let truth = s.plant.resolve()?.1.to_vector();
+/// ‖φ̂ − φ‖/‖φ‖ over time, over all twelve lumps or without the one at `without` (a lump the
+/// motion does not excite).
+fn error_series(s: &Scenario, samples: &[Sample], without: Option<usize>) -> Result<Vec<(f64, f64)>, String> {
+    let mut truth = s.plant.resolve()?.1.to_vector();
+    let mask = ParameterVector::from_fn(|i, _| if Some(i) == without { 0.0 } else { 1.0 });
+    truth.component_mul_assign(&mask);
     Ok(crate::plots::decimate(samples, 2000)
         .into_iter()
         .map(|x| {
-            (
-                x.t,
-                (ParameterVector::from(x.phihat) - truth).norm() / truth.norm(),
-            )
+            let tilde = (ParameterVector::from(x.phihat) - truth).component_mul(&mask);
+            (x.t, tilde.norm() / truth.norm())
         })
         .collect())
 }
 
+/// ‖e‖ over time, m.
+fn task_error_series(samples: &[Sample]) -> Vec<(f64, f64)> {
+    crate::plots::decimate(samples, 2000)
+        .into_iter()
+        .map(|x| (x.t, x.e[0].hypot(x.e[1]).max(1e-9)))
+        .collect()
+}
+
+/// f_d2's index in φ: not excited on set 2 (the sub-task holds θ₂).
+const FRICTION_2: usize = 7;
+
 /// The figure's file name (without extension).
 pub const FIGURE: &str = "composite_phi_error";
 
-/// Runs the four scenarios, writes `composite.json`, `COMPOSITE.md` and the figure to `out`
+/// Runs the six scenarios (and the payload run's plain version), writes `composite.json`, `COMPOSITE.md` and the figure to `out`
 /// (and, with `snapshot`, `COMPOSITE.md` and the PNG into `<snapshot>/` and
 /// `<snapshot>/figures/`).
 pub fn composite(out: &Path, snapshot: Option<&Path>) -> Result<CompositeReport, String> {
@@ -200,14 +233,22 @@ pub fn composite(out: &Path, snapshot: Option<&Path>) -> Result<CompositeReport,
     let load = |n: &str| scenario::load(n).map_err(|e| e.to_string());
     let excite = load("excite-composite")?;
     let set2 = load("composite-set2")?;
+    let set2_gradient = load("composite-set2-gradient")?;
     let set2_plain = load("paper-set2-sampled-10k")?;
     let excite_plain = plain_version(&excite);
     let (ec, ec_s) = measure(
         &excite,
-        "exciting trajectory, composite (κ = 1, Γ sized to the motion)",
+        "exciting trajectory, composite, least-squares gain (λ = 5 rad/s, κ = 1, memory 2 s)",
     )?;
-    let (ep, ep_s) = measure(&excite_plain, "exciting trajectory, plain law, same Γ")?;
-    let (sc, sc_s) = measure(&set2, "set 2 at 10 kHz, composite (paper's Γ, κ = 1)")?;
+    let (ep, ep_s) = measure(&excite_plain, "exciting trajectory, plain law, Γ = that P(0)")?;
+    let (sc, sc_s) = measure(
+        &set2,
+        "set 2 at 10 kHz, composite, least-squares gain (same settings)",
+    )?;
+    let (sg, sg_s) = measure(
+        &set2_gradient,
+        "set 2 at 10 kHz, composite, gain Γ (paper's Γ, λ = 2 rad/s, κ = 1)",
+    )?;
     let (sp, sp_s) = measure(&set2_plain, "set 2 at 10 kHz, plain law (paper's Γ)")?;
     let payload = measure_payload(&load("excite-composite-payload")?)?;
     let exciting_gamma = excite
@@ -219,7 +260,7 @@ pub fn composite(out: &Path, snapshot: Option<&Path>) -> Result<CompositeReport,
     let set2_tracking_no_worse = sc.max_task_error_after_10s <= sp.max_task_error_after_10s;
     let report = CompositeReport {
         exciting: [ec, ep],
-        set2: [sc, sp],
+        set2: [sc, sg, sp],
         payload,
         exciting_gamma,
         exciting_target_met,
@@ -227,15 +268,22 @@ pub fn composite(out: &Path, snapshot: Option<&Path>) -> Result<CompositeReport,
     };
     let json = serde_json::to_string_pretty(&report).map_err(|e| e.to_string())?;
     std::fs::write(out.join("composite.json"), json).map_err(|e| format!("{}: {e}", out.display()))?;
-    let panel = |title: &str, runs: [(&Scenario, &[Sample], &str); 2]| -> Result<Chart, String> {
+    let panel = |title: &str,
+                 runs: &[(&Scenario, &[Sample], &str)],
+                 without: Option<usize>|
+     -> Result<Chart, String> {
         let mut series = Vec::new();
-        for (i, (s, samples, label)) in runs.into_iter().enumerate() {
-            series.push(Series::solid(label, PALETTE[i], error_series(s, samples)?));
+        for (i, (s, samples, label)) in runs.iter().enumerate() {
+            series.push(Series::solid(
+                *label,
+                PALETTE[i],
+                error_series(s, samples, without)?,
+            ));
         }
         let n = series.first().and_then(|s| s.points.last()).map_or(60.0, |p| p.0);
         series.push(Series::dashed(
             "5 %",
-            PALETTE[2],
+            PALETTE[runs.len()],
             vec![(0.0, TARGET_ERROR), (n, TARGET_ERROR)],
         ));
         Ok(Chart {
@@ -248,20 +296,41 @@ pub fn composite(out: &Path, snapshot: Option<&Path>) -> Result<CompositeReport,
             ..Chart::default()
         })
     };
+    let set2_runs: [(&Scenario, &[Sample], &str); 3] = [
+        (&set2, &sc_s, "composite, least-squares gain"),
+        (&set2_gradient, &sg_s, "composite, gain Γ"),
+        (&set2_plain, &sp_s, "plain law"),
+    ];
+    let tracking = Chart {
+        title: "set 2: tracking error".into(),
+        x_label: "t [s]".into(),
+        y_label: "‖e‖ [m]".into(),
+        series: set2_runs
+            .iter()
+            .enumerate()
+            .map(|(i, (_, samples, label))| Series::solid(*label, PALETTE[i], task_error_series(samples)))
+            .collect(),
+        log_y: true,
+        legend: Legend::UpperRight,
+        ..Chart::default()
+    };
     let panels = [
         panel(
             "exciting trajectory (14-bit encoders, 0.01 rad/s velocity noise, no projection)",
-            [
-                (&excite, &ec_s, "composite"),
-                (&excite_plain, &ep_s, "plain law, same Γ"),
+            &[
+                (&excite, &ec_s, "composite, least-squares gain"),
+                (&excite_plain, &ep_s, "plain law, Γ = P(0)"),
             ],
+            None,
         )?,
         panel(
-            "set 2 (paper's circle) at 10 kHz",
-            [(&set2, &sc_s, "composite"), (&set2_plain, &sp_s, "plain law")],
+            "set 2 (paper's circle) at 10 kHz, the 11 lumps it excites (without f_d2)",
+            &set2_runs,
+            Some(FRICTION_2),
         )?,
+        tracking,
     ];
-    save(&out.join(FIGURE), &panels, (1000, 800))?;
+    save(&out.join(FIGURE), &panels, (1000, 1200))?;
     let md = markdown(&report);
     std::fs::write(out.join("COMPOSITE.md"), &md).map_err(|e| format!("{}: {e}", out.display()))?;
     if let Some(dir) = snapshot {
@@ -287,8 +356,11 @@ pub fn markdown(r: &CompositeReport) -> String {
     s.push_str("# Composite adaptation: measured\n\n");
     s.push_str(
         "Generated by `cargo run --profile ci -p host-sim -- composite --out out/composite --snapshot host-sim`; \
-         do not edit by hand. The law: φ̂̇ = Γ(Yᵀr − κY_fᵀ(Y_fφ̂ − W[τ])) (`controller_core::Composite`, \
-         README \"Composite adaptation\"), sampled at 10 kHz as the firmware runs it, no projection.\n\n",
+         do not edit by hand. The law (`controller_core::Composite`, README \"Composite adaptation\"): \
+         φ̂̇ = P(Yᵀr − κY_fᵀ(Y_fφ̂ − W[τ])) with the least-squares gain d(P⁻¹)/dt = −μP⁻¹ + κY_fᵀY_f, \
+         P(0) = `gamma`, bounded-gain forgetting (`least_squares_gain`), or with the constant gain Γ \
+         (`composite-set2-gradient`); sampled at 10 kHz as the firmware runs it, no projection. f_d2 is not \
+         excited on set 2 (the sub-task holds θ₂), so no law can learn it there.\n\n",
     );
     s.push_str("| run | ‖φ̂ − φ‖/‖φ‖ at 10 s | 20 s | 30 s | end | below 5 % from | max after 30 s | max ‖e‖ after 10 s | RMS ‖e‖ after 10 s |\n");
     s.push_str("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |\n");
@@ -315,10 +387,7 @@ pub fn markdown(r: &CompositeReport) -> String {
         if r.exciting_target_met { "met" } else { "not met" },
         if r.set2_tracking_no_worse { "met" } else { "not met" },
     ));
-    s.push_str(
-        "Γ of the exciting run (`host-sim excite` writes it: the paper's Γᵢ raised to 5 s⁻¹ / (κ mean‖Y_f column i‖²) \
-         along the designed motion): ",
-    );
+    s.push_str("P(0) of the least-squares runs (`host-sim excite` writes it; `composite-set2` the same): ");
     let g: Vec<String> = r.exciting_gamma.iter().map(|g| format!("{g:.3}")).collect();
     s.push_str(&format!("[{}].\n\n", g.join(", ")));
     s.push_str("Each parameter at the end, (φ̂ᵢ − φᵢ)/φᵢ:\n\n| run |");
@@ -339,7 +408,11 @@ pub fn markdown(r: &CompositeReport) -> String {
     s.push_str(&format!(
         "\n**Payload step** (`excite-composite-payload`: {} kg at the tip at t = {} s; β, p and a₁..a₃ change by \
          [{}], friction does not): ‖φ̂ − φ_new‖/‖φ_new‖ {} / {} / {} 5 / 10 / 20 s after the step, {} at the end; \
-         below 5 % for good {} after the step. At the end, (φ̂ᵢ − φ_new,ᵢ)/φ_new,ᵢ:\n\n",
+         below 5 % for good {} after the step. The price: max ‖e‖ in the 5 s after the step {:.1} mm, against {:.1} mm \
+         for the plain law with the same Γ (in this run the gravity lumps hardly move in the first second while β, p and \
+         f_d swing: 30 s of excitation have made P smallest for the gravity lumps, so the least-squares gain explains \
+         the sudden torque error with the others first). \
+         At the end, (φ̂ᵢ − φ_new,ᵢ)/φ_new,ᵢ:\n\n",
         p.mass,
         p.time,
         p.change.iter().map(|c| format!("{c:+.3}")).collect::<Vec<_>>().join(", "),
@@ -348,6 +421,8 @@ pub fn markdown(r: &CompositeReport) -> String {
         pct(p.error_after[2]),
         pct(p.error_after[3]),
         p.settle_time.map_or("not by the end".into(), |t| format!("{t:.1} s")),
+        1e3 * p.max_task_error_after_step,
+        1e3 * p.plain_max_task_error_after_step,
     ));
     s.push('|');
     for (n, _) in crate::identification::report::PARAMETER_NAMES {

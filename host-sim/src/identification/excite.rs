@@ -31,7 +31,7 @@ use controller_core::model::regressor::Regressor;
 use controller_core::model::trig::JointTrig;
 use controller_core::{
     AdaptationConfig, AnyTrajectory, CompositeConfig, ControllerConfig, ControllerSpec, Gains,
-    ModelKnowledge, NullSpaceChoice, ParameterVector,
+    LeastSquaresGain, ModelKnowledge, NullSpaceChoice, ParameterVector,
 };
 use controller_core::{ArmGeometry, DynamicParameters, PhysicalParameters, Trajectory};
 use nalgebra::{SMatrix, Vector3};
@@ -436,55 +436,65 @@ pub fn scenario(
     }
 }
 
-/// λ of composite adaptation's W(s) = λ/(s+λ) in the exciting scenarios, rad/s
-/// (identification's choice: velocity noise enters Y_f as λσ).
-pub const COMPOSITE_BANDWIDTH: f64 = 2.0;
-/// κ of composite adaptation in the exciting scenarios, rad/(N·m·s).
+/// λ of composite adaptation in the exciting scenarios and `composite-set2`, rad/s: faster
+/// than identification's 2 rad/s, because the law's prediction error is compared with a
+/// tracking error that moves at the motion's own rates (README "Composite adaptation": the
+/// sweep that chose it).
+pub const COMPOSITE_BANDWIDTH: f64 = 5.0;
+/// κ of composite adaptation, rad/(N·m·s).
 pub const COMPOSITE_WEIGHT: f64 = 1.0;
-/// The slowest rate, 1/s, at which the prediction term alone moves a parameter along its own
-/// column: Γᵢ κ mean‖Y_f,ᵢ‖² ≥ this.
-pub const COMPOSITE_RATE: f64 = 5.0;
+/// The memory of the least-squares gain while P is small, s.
+pub const COMPOSITE_MEMORY: f64 = 2.0;
+/// The bound on tr P (bounded-gain forgetting).
+pub const COMPOSITE_MAX_TRACE: f64 = 1e4;
+/// P(0) of the inertial lumps β, p: a prior variance that says "unknown" (the paper's Γ of
+/// 0.035..1.5 would hold them near φ̂(0) for minutes); friction and gravity keep the paper's Γ.
+pub const COMPOSITE_PRIOR_INERTIA: f64 = 20.0;
 
-/// Γ for composite adaptation on a motion: the paper's Γᵢ, raised to
-/// [`COMPOSITE_RATE`] / (κ mean‖Y_f,ᵢ‖²) where the motion would move φ̂ᵢ more slowly (the
-/// paper's Γ was tuned for tracking on the circle; on its own the prediction term would take
-/// minutes for the inertial lumps).
-pub fn composite_gamma(prediction: &Prediction) -> ParameterVector<f64> {
-    let paper = AdaptationConfig::<f64>::paper().gamma;
-    let power = ParameterVector::from(prediction.regressor_power);
-    paper.zip_map(&power, |g, p| {
-        if p.is_finite() && p > 0.0 {
-            g.max(COMPOSITE_RATE / (COMPOSITE_WEIGHT * p))
-        } else {
-            g
-        }
-    })
-}
-
-/// The composite-adaptation version of an excitation scenario: from φ̂(0) = 0 with
-/// [`composite_gamma`] of the designed motion.
-pub fn composite_scenario(base: &Scenario, prediction: &Prediction) -> Scenario {
-    let mut s = base.clone();
-    s.name = format!("{}-composite", base.name);
-    s.description = format!("{}, adaptive with composite adaptation", base.description);
+/// The composite law of the committed scenarios: the least-squares gain from
+/// P(0) = [`composite_prior`], φ̂(0) = 0.
+pub fn composite_model() -> ModelKnowledge<f64> {
     let mut adaptation = AdaptationConfig::<f64>::paper();
-    adaptation.gamma = composite_gamma(prediction);
+    adaptation.gamma = composite_prior();
     adaptation.initial_estimate = ParameterVector::zeros();
-    s.controller.model = ModelKnowledge::Composite {
+    ModelKnowledge::Composite {
         adaptation,
         prediction: CompositeConfig {
             filter_bandwidth: COMPOSITE_BANDWIDTH,
             prediction_weight: COMPOSITE_WEIGHT,
-            least_squares_gain: None,
+            least_squares_gain: Some(LeastSquaresGain {
+                memory: COMPOSITE_MEMORY,
+                max_trace: COMPOSITE_MAX_TRACE,
+            }),
         },
-    };
+    }
+}
+
+/// P(0): the paper's Γ with the six inertial lumps at [`COMPOSITE_PRIOR_INERTIA`].
+pub fn composite_prior() -> ParameterVector<f64> {
+    let mut p = AdaptationConfig::<f64>::paper().gamma;
+    for x in p.iter_mut().take(6) {
+        *x = COMPOSITE_PRIOR_INERTIA;
+    }
+    p
+}
+
+/// The composite-adaptation version of an excitation scenario ([`composite_model`]).
+pub fn composite_scenario(base: &Scenario) -> Scenario {
+    let mut s = base.clone();
+    s.name = format!("{}-composite", base.name);
+    s.description = format!(
+        "{}, adaptive with composite adaptation (least-squares gain)",
+        base.description
+    );
+    s.controller.model = composite_model();
     s
 }
 
 /// [`composite_scenario`] with a 1 kg point mass added at the tip at `time` s (the payload
 /// step whose β, p and a lumps composite adaptation should follow).
-pub fn composite_payload_scenario(base: &Scenario, prediction: &Prediction, time: f64) -> Scenario {
-    let mut s = composite_scenario(base, prediction);
+pub fn composite_payload_scenario(base: &Scenario, time: f64) -> Scenario {
+    let mut s = composite_scenario(base);
     s.name = format!("{}-composite-payload", base.name);
     s.description = format!("{}, 1 kg tip payload from t = {time} s", s.description);
     s.faults = Some(crate::faults::FaultSpec {

@@ -77,6 +77,19 @@ mod tests {
                 "controller.model.composite.prediction.filter_bandwidth",
             ),
             (
+                format!("{ok}[controller.model.composite.prediction.least_squares_gain]\nmemory = -1.0\nmax_trace = 1e4\n"),
+                "controller.model.composite.prediction.least_squares_gain.memory",
+            ),
+            // P(0) = Γ (trace 132.5) outside the bound.
+            (
+                format!("{ok}[controller.model.composite.prediction.least_squares_gain]\nmemory = 2.0\nmax_trace = 100.0\n"),
+                "controller.model.composite.prediction.least_squares_gain.max_trace",
+            ),
+            (
+                format!("{ok}[controller.model.composite.prediction.least_squares_gain]\nmemory = 2.0\n"),
+                "controller.model.composite.prediction.least_squares_gain",
+            ),
+            (
                 ok.replace("prediction_weight", "weight"),
                 "controller.model.composite.prediction.weight",
             ),
@@ -95,6 +108,10 @@ mod tests {
             (
                 "composite-set2.toml",
                 include_str!("../../scenarios/composite-set2.toml"),
+            ),
+            (
+                "composite-set2-gradient.toml",
+                include_str!("../../scenarios/composite-set2-gradient.toml"),
             ),
             (
                 "excite-composite.toml",
