@@ -4,7 +4,7 @@
 
 use super::config::ControllerConfig;
 use crate::error::{ConfigError, StepError};
-use crate::identification::compact_filter::CompactFilter;
+use crate::identification::compact_filter::{CompactFilter, CompactSample};
 use crate::identification::filtered_regressor::FilterState;
 use crate::identification::recursive_least_squares::{absorb, bounded_forgetting, Covariance};
 use crate::model::params::{ArmGeometry, DynamicParameters, ParameterVector, PARAMETER_COUNT};
@@ -295,7 +295,7 @@ impl<T: Real> Adaptive<T> {
         if finite != T::zero() {
             return Err(StepError::Numerical);
         }
-        let limited = self.project_array(&mut next);
+        let (next, limited) = self.project_array(next);
         self.estimate = ParameterVector::from(next);
         Ok(limited)
     }
@@ -303,15 +303,14 @@ impl<T: Real> Adaptive<T> {
     /// Clips `estimate` into the box, if any; returns whether it acted.
     #[inline(always)]
     fn project(&self, estimate: &mut ParameterVector<T>) -> bool {
-        let mut next: [T; PARAMETER_COUNT] = (*estimate).into();
-        let limited = self.project_array(&mut next);
+        let (next, limited) = self.project_array((*estimate).into());
         *estimate = ParameterVector::from(next);
         limited
     }
 
     /// [`Self::project`] on a plain array.
     #[inline(always)]
-    fn project_array(&self, next: &mut [T; PARAMETER_COUNT]) -> bool {
+    fn project_array(&self, mut next: [T; PARAMETER_COUNT]) -> ([T; PARAMETER_COUNT], bool) {
         let mut limited = false;
         if let Some(b) = &self.config.bounds {
             let (lower, upper): ([T; PARAMETER_COUNT], [T; PARAMETER_COUNT]) =
@@ -327,7 +326,7 @@ impl<T: Real> Adaptive<T> {
                 };
             }
         }
-        limited
+        (next, limited)
     }
 }
 
@@ -516,32 +515,71 @@ impl<T: Real> Composite<T> {
             self.filter.commit();
             return Ok(true);
         }
-        let direction = regressor.transpose_times(filtered_error);
-        let mut covariance = self.covariance;
-        let mut estimate = self.adaptive.estimate + (covariance * direction) * self.period;
+        // φ̂ + T_s P Yᵀr, P's columns (its rows) one after the other.
+        let direction: [T; PARAMETER_COUNT] = regressor.transpose_times(filtered_error).into();
+        let mut rate = [T::zero(); PARAMETER_COUNT];
+        for (column, d) in self
+            .covariance
+            .as_slice()
+            .chunks_exact(PARAMETER_COUNT)
+            .zip(direction)
+        {
+            for (acc, p) in rate.iter_mut().zip(column) {
+                *acc += *p * d;
+            }
+        }
+        let mut estimate = self.adaptive.estimate;
+        for (x, r) in estimate.iter_mut().zip(rate) {
+            *x += r * self.period;
+        }
         if !filter_tick && self.filter.settled() && self.composite.prediction_weight > T::zero() {
-            let forgetting = bounded_forgetting(covariance.trace(), gain.max_trace, self.forgetting);
+            let forgetting = bounded_forgetting(self.covariance.trace(), gain.max_trace, self.forgetting);
             let sample = self.filter.latest();
-            let variance = [self.row_variance; 3];
-            absorb(
-                &mut covariance,
+            // In place (a 576-byte copy would sit on every composite step's stack). A refused
+            // update can leave P part-way: P is then reset to P(0) = Γ (covariance resetting)
+            // before the step reports the error, so a law that goes on is in a defined state.
+            let absorbed = measurement_update(
+                &mut self.covariance,
                 &mut estimate,
-                &sample.regressor.matrix(),
-                &sample.torque,
-                variance,
+                sample,
+                self.row_variance,
                 forgetting,
-            )
-            .map_err(|_| StepError::Numerical)?;
+            );
+            if absorbed.is_err() {
+                self.covariance.fill(T::zero());
+                self.covariance.set_diagonal(&self.adaptive.config.gamma);
+                return Err(StepError::Numerical);
+            }
         }
         if !all_finite(estimate.iter().copied()) {
             return Err(StepError::Numerical);
         }
         let limited = self.adaptive.project(&mut estimate);
-        self.covariance = covariance;
         self.adaptive.estimate = estimate;
         self.filter.commit();
         Ok(limited)
     }
+}
+
+/// [`absorb`] of one filter sample. Not inlined: its 3×12 regressor and row temporaries then
+/// live in its own frame, not in that of every composite step (measured: the gain-Γ step's
+/// stack 752 B with them inlined).
+#[inline(never)]
+fn measurement_update<T: Real>(
+    covariance: &mut Covariance<T>,
+    estimate: &mut ParameterVector<T>,
+    sample: &CompactSample<T>,
+    row_variance: T,
+    forgetting: T,
+) -> Result<(), crate::identification::error::IdentificationError> {
+    absorb(
+        covariance,
+        estimate,
+        &sample.regressor.matrix(),
+        &sample.torque,
+        [row_variance; 3],
+        forgetting,
+    )
 }
 
 impl<T: Real> ParameterLaw<T> for Composite<T> {

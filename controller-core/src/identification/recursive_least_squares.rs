@@ -101,14 +101,17 @@ impl<T: Real> RecursiveLeastSquares<T> {
         let c = &self.config;
         let forgetting = bounded_forgetting(self.covariance.trace(), c.max_trace, c.forgetting);
         let prediction_error = measurement - regressor * self.estimate;
+        let (mut covariance, mut estimate) = (self.covariance, self.estimate);
         absorb(
-            &mut self.covariance,
-            &mut self.estimate,
+            &mut covariance,
+            &mut estimate,
             regressor,
             measurement,
             c.noise_variance,
             forgetting,
         )?;
+        self.covariance = covariance;
+        self.estimate = estimate;
         Ok(RlsStep {
             prediction_error,
             forgetting,
@@ -148,8 +151,10 @@ pub fn bounded_forgetting<T: Real>(trace: T, max_trace: T, min: T) -> T {
 /// One measurement update of (P, φ̂): P ← P/μ, then the three rows of W[τ] = Y_f φ one after
 /// the other (three rank-one updates, no 3×3 inverse), row i with equation-error variance
 /// σᵢ²: k = Py, s = σᵢ² + yᵀk, φ̂ ← φ̂ + k(zᵢ − yᵀφ̂)/s, P ← P − kkᵀ/s. P stays exactly
-/// symmetric ((kᵢkⱼ)/s = (kⱼkᵢ)/s). Refused, with P and φ̂ unchanged, on non-finite input or
-/// if a diagonal entry of P would turn negative.
+/// symmetric ((kᵢkⱼ)/s = (kⱼkᵢ)/s). In place, over plain slices (P's columns are its rows):
+/// refused on non-finite input (nothing changed), or, with P and φ̂ then left part-way, if an
+/// innovation variance is not positive or the result is not finite or has a negative
+/// diagonal entry in P — so a caller that must keep its state on refusal passes copies.
 pub fn absorb<T: Real>(
     covariance: &mut Covariance<T>,
     estimate: &mut ParameterVector<T>,
@@ -161,19 +166,21 @@ pub fn absorb<T: Real>(
     if !all_finite(regressor.iter().chain(measurement.iter()).copied()) {
         return Err(IdentificationError::NonFinite(Signal::Regression));
     }
-    // Plain arrays (P is symmetric: its columns are its rows), so the loops index nothing.
-    let mut p: [[T; PARAMETER_COUNT]; PARAMETER_COUNT] = (*covariance / forgetting).into();
-    let mut phi: [T; PARAMETER_COUNT] = (*estimate).into();
+    let dot =
+        |a: &[T], b: &[T; PARAMETER_COUNT]| a.iter().zip(b).fold(T::zero(), |acc, (x, w)| acc + *x * *w);
+    let p = covariance.as_mut_slice();
+    let inverse_forgetting = T::one() / forgetting;
+    for x in p.iter_mut() {
+        *x *= inverse_forgetting;
+    }
+    let phi = estimate.as_mut_slice();
     for ((row, z), variance) in regressor.row_iter().zip(measurement.iter()).zip(noise_variance) {
         let mut y = [T::zero(); PARAMETER_COUNT];
         for (yi, r) in y.iter_mut().zip(row.iter()) {
             *yi = *r;
         }
-        let dot = |a: &[T; PARAMETER_COUNT], b: &[T; PARAMETER_COUNT]| {
-            a.iter().zip(b).fold(T::zero(), |acc, (x, w)| acc + *x * *w)
-        };
         let mut gain = [T::zero(); PARAMETER_COUNT];
-        for (g, column) in gain.iter_mut().zip(p.iter()) {
+        for (g, column) in gain.iter_mut().zip(p.chunks_exact(PARAMETER_COUNT)) {
             *g = dot(column, &y);
         }
         let innovation_variance = variance + dot(&y, &gain);
@@ -181,22 +188,19 @@ pub fn absorb<T: Real>(
             return Err(IdentificationError::Numerical);
         }
         let inverse = T::one() / innovation_variance;
-        let step = (*z - dot(&y, &phi)) * inverse;
+        let step = (*z - dot(phi, &y)) * inverse;
         for (x, g) in phi.iter_mut().zip(gain) {
             *x += g * step;
         }
-        for (column, gj) in p.iter_mut().zip(gain) {
+        for (column, gj) in p.chunks_exact_mut(PARAMETER_COUNT).zip(gain) {
             for (entry, gi) in column.iter_mut().zip(gain) {
                 *entry -= (gi * gj) * inverse;
             }
         }
     }
-    let updated = Covariance::from(p);
-    let positive = updated.diagonal().iter().all(|d| *d >= T::zero());
-    if !(positive && all_finite(updated.iter().chain(phi.iter()).copied())) {
+    let positive = p.iter().step_by(PARAMETER_COUNT + 1).all(|d| *d >= T::zero());
+    if !(positive && all_finite(p.iter().chain(phi.iter()).copied())) {
         return Err(IdentificationError::Numerical);
     }
-    *covariance = updated;
-    *estimate = ParameterVector::from(phi);
     Ok(())
 }

@@ -32,7 +32,7 @@ use controller_core::scalar::{SIN_COS_F32_MAX_ERROR, SIN_COS_F32_RANGE};
 use controller_core::supervision::{MomentumObserver, Reactions, Supervisor};
 use controller_core::{
     AdaptationConfig, Adaptive, Composite, CompositeConfig, Controller, ControllerConfig, DesiredSample,
-    ParameterLaw, ParameterVector, StepError, StepOutput,
+    LeastSquaresGain, ParameterLaw, ParameterVector, StepError, StepOutput,
 };
 use core::ffi::c_void;
 use core::hint::black_box;
@@ -139,6 +139,11 @@ struct Identification {
     composite: Controller<f32, Composite<f32>, PaperSubTask<f32>>,
     /// The same one tick later: its next tick a prediction tick (the term evaluated).
     composite_predict: Controller<f32, Composite<f32>, PaperSubTask<f32>>,
+    /// Composite adaptation with the least-squares gain, settled, its next tick a filter tick
+    /// (φ̂ moved by T_s P Yᵀr only).
+    composite_ls: Controller<f32, Composite<f32>, PaperSubTask<f32>>,
+    /// The same one tick later: its next tick a prediction tick (the measurement update of P, φ̂).
+    composite_ls_update: Controller<f32, Composite<f32>, PaperSubTask<f32>>,
     /// The torque held over the last period, N·m.
     held: Vector3<f32>,
 }
@@ -173,6 +178,23 @@ impl Identification {
         );
         law.set_parameters(adaptive_estimate()).ok()?;
         let mut composite = Controller::new(*config, law, paper_subtask()).ok()?;
+        let mut gamma = AdaptationConfig::paper();
+        for g in gamma.gamma.iter_mut().take(6) {
+            *g = 20.0;
+        }
+        let mut ls_law = Composite::new(
+            gamma,
+            CompositeConfig {
+                filter_bandwidth: BENCH_COMPOSITE_BANDWIDTH,
+                prediction_weight: 1.0,
+                least_squares_gain: Some(LeastSquaresGain {
+                    memory: 2.0,
+                    max_trace: 1e4,
+                }),
+            },
+        );
+        ls_law.set_parameters(adaptive_estimate()).ok()?;
+        let mut composite_ls = Controller::new(*config, ls_law, paper_subtask()).ok()?;
         let held = Vector3::new(30.0, 12.0, 2.0);
         // Two ticks: past the start, settled.
         for _ in 0..2 {
@@ -181,18 +203,25 @@ impl Identification {
             compact.commit();
             rls.update(filter.regressor(), filter.filtered_torque()).ok()?;
             composite.step(&theta, &theta_dot, &desired).ok()?;
+            composite_ls.step(&theta, &theta_dot, &desired).ok()?;
         }
         let mut composite_predict = composite.clone();
         composite_predict.step(&theta, &theta_dot, &desired).ok()?;
+        let mut composite_ls_update = composite_ls.clone();
+        composite_ls_update.step(&theta, &theta_dot, &desired).ok()?;
         let filter_tick = composite.parameter_law().filter().is_filter_tick();
         let predict_tick = !composite_predict.parameter_law().filter().is_filter_tick();
         let settled = composite.parameter_law().filter().settled();
-        (settled && filter_tick && predict_tick).then_some(Self {
+        let ls_ticks = composite_ls.parameter_law().filter().is_filter_tick()
+            && !composite_ls_update.parameter_law().filter().is_filter_tick();
+        (settled && filter_tick && predict_tick && ls_ticks).then_some(Self {
             filter,
             compact,
             rls,
             composite,
             composite_predict,
+            composite_ls,
+            composite_ls_update,
             held,
         })
     }
@@ -369,6 +398,21 @@ id_bench_fn!(
     }
 );
 
+id_bench_fn!(
+    /// One `Controller::step` with composite adaptation's least-squares gain, on a filter tick
+    /// (φ̂ += T_s P Yᵀr, the signals filtered).
+    bench_composite_ls_step, |c| {
+        c.composite_out = c.identification.composite_ls.step(&c.theta, &c.theta_dot, &c.desired);
+    }
+);
+
+id_bench_fn!(
+    /// The same on a prediction tick (φ̂ += T_s P Yᵀr, then the measurement update of P and φ̂).
+    bench_composite_ls_update_step, |c| {
+        c.composite_out = c.identification.composite_ls_update.step(&c.theta, &c.theta_dot, &c.desired);
+    }
+);
+
 bench_fn!(
     /// One whole servo-loop iteration of firmware-example (`ServoLoop::tick_timed`), without
     /// the supervisor. The loop writes its report in place (a telemetry task reads it by
@@ -511,12 +555,14 @@ const BENCHES: [(&str, Bench); 12] = [
 ];
 
 /// The identification benches (their context is [`IdCtx`]).
-const ID_BENCHES: [(&str, Bench); 5] = [
+const ID_BENCHES: [(&str, Bench); 7] = [
     ("filtered_regressor", bench_filtered_regressor),
     ("compact_filter", bench_compact_filter),
     ("rls_update", bench_rls_update),
     ("composite_step", bench_composite_step),
     ("composite_predict_step", bench_composite_predict_step),
+    ("composite_ls_step", bench_composite_ls_step),
+    ("composite_ls_update_step", bench_composite_ls_update_step),
 ];
 
 /// Puts the inputs of state `i` into `c` and restores the warmed-up filters and controller.

@@ -47,7 +47,7 @@ const fn f(key: &'static str, symbol: &'static str, what: &'static str) -> Funct
 }
 
 /// Every key must be in the JSON.
-pub const FUNCTIONS: [Function; 36] = [
+pub const FUNCTIONS: [Function; 40] = [
     f(
         "joint_trig",
         "bench_joint_trig",
@@ -137,6 +137,18 @@ pub const FUNCTIONS: [Function; 36] = [
         "`composite_step` on a prediction tick (the ticks alternate: filter tick, prediction tick)",
     ),
     f(
+        "composite_ls_step",
+        "bench_composite_ls_step",
+        "adaptive `Controller::step` with composite adaptation's least-squares gain (κ = 1, memory 2 s), on a \
+         filter tick: φ̂ += T_s P Yᵀr (12×12 P), the signals filtered",
+    ),
+    f(
+        "composite_ls_update_step",
+        "bench_composite_ls_update_step",
+        "`composite_ls_step` on a prediction tick: φ̂ += T_s P Yᵀr, then the measurement update of P and φ̂ \
+         (three rank-one updates, bounded-gain forgetting)",
+    ),
+    f(
         "servo_loop_iteration",
         "bench_servo_loop_iteration",
         "firmware-example's whole servo-loop iteration (`ServoLoop::tick_timed`: 3 AS5047P reads, \
@@ -177,6 +189,16 @@ pub const FUNCTIONS: [Function; 36] = [
         "composite_step_damped",
         "bench_composite_step",
         "`composite_step` in the damping zone",
+    ),
+    f(
+        "composite_ls_step_damped",
+        "bench_composite_ls_step",
+        "`composite_ls_step` in the damping zone",
+    ),
+    f(
+        "composite_ls_update_step_damped",
+        "bench_composite_ls_update_step",
+        "`composite_ls_update_step` in the damping zone",
     ),
     f(
         "servo_loop_iteration_damped",
@@ -236,13 +258,15 @@ pub const FUNCTIONS: [Function; 36] = [
 ];
 
 /// The step functions that must reach neither f64 soft-float code nor a panic.
-pub const STEP_KEYS: [&str; 6] = [
+pub const STEP_KEYS: [&str; 8] = [
     "emk_step",
     "emk_step_no_subtask",
     "adaptive_step",
     "adaptive_step_no_subtask",
     "composite_step",
     "composite_predict_step",
+    "composite_ls_step",
+    "composite_ls_update_step",
 ];
 
 /// The supervision functions , in report order; the hidden-cost checks apply to
@@ -280,18 +304,25 @@ pub const SUPERVISION_GOAL: SupervisionGoal = SupervisionGoal {
 /// most this many times the plain adaptive step, at the same states (`_damped` against
 /// `_damped`).
 pub const COMPOSITE_GOAL: CompositeGoal = CompositeGoal {
-    plain: ["adaptive_step", "adaptive_step_damped"],
+    plain: [
+        "adaptive_step",
+        "adaptive_step_damped",
+        "adaptive_step",
+        "adaptive_step_damped",
+    ],
     composite: [
         ["composite_step", "composite_predict_step"],
         ["composite_step_damped", "composite_predict_step_damped"],
+        ["composite_ls_step", "composite_ls_update_step"],
+        ["composite_ls_step_damped", "composite_ls_update_step_damped"],
     ],
     ratio: 1.3,
 };
 
 /// The composite step's keys against the plain step's, and the allowed ratio.
 pub struct CompositeGoal {
-    pub plain: [&'static str; 2],
-    pub composite: [[&'static str; 2]; 2],
+    pub plain: [&'static str; 4],
+    pub composite: [[&'static str; 2]; 4],
     pub ratio: f64,
 }
 
