@@ -337,24 +337,46 @@ proptest! {
     }
 }
 
+/// The state both wrong-sign tests use: r = 0 (θ̇ = r_a, which depends on θ and t only),
+/// y_s = 0, φ̂ = φ/2, a consistent filter.
+struct WrongSignState {
+    q: Vector3<f64>,
+    qd: Vector3<f64>,
+    t: f64,
+    phi: ParameterVector<f64>,
+    state: State,
+}
+
+fn wrong_sign_state(ctl: &AnyController<f64>) -> WrongSignState {
+    let (q, t) = (Vector3::new(0.1, 1.0, 1.5), 3.0);
+    let phi = params().to_vector() * 0.5;
+    let qd = ctl
+        .evaluate_with(&phi, &q, &Vector3::zeros(), &Circle::paper().sample(t))
+        .expect("evaluates")
+        .reference
+        .velocity;
+    let state = consistent(
+        q,
+        qd,
+        phi,
+        (Vector3::new(-0.4, 1.1, 0.9), Vector3::new(0.8, -0.5, 0.2)),
+    );
+    WrongSignState { q, qd, t, phi, state }
+}
+
 #[test]
 fn lyapunov_identity_fails_for_the_wrong_sign_of_the_prediction_term() {
     // The identity above must be able to fail: with +κY_fᵀ(Y_fφ̂ − W[τ]) the loop gains
     // 2κ‖Y_fφ̃‖² over the claim. At a state with r = 0 (θ̇ = r_a, which depends on θ and t
     // only) and y_s = 0 the claim is −eᵀαe − κ‖Y_fφ̃‖², and the wrong sign makes V₂ grow.
     let ctl = AnyController::new(composite_spec(asymptotic(), 1e-4)).expect("valid");
-    let (q, t) = (Vector3::new(0.1, 1.0, 1.5), 3.0);
-    let phi = params().to_vector() * 0.5;
-    let ev = ctl
-        .evaluate_with(&phi, &q, &Vector3::zeros(), &Circle::paper().sample(t))
-        .expect("evaluates");
-    let qd = ev.reference.velocity;
-    let y = consistent(
+    let WrongSignState {
         q,
         qd,
+        t,
         phi,
-        (Vector3::new(-0.4, 1.1, 0.9), Vector3::new(0.8, -0.5, 0.2)),
-    );
+        state: y,
+    } = wrong_sign_state(&ctl);
     let (_, claimed) = lyapunov(&ctl, &y, t);
     let (_, _, s) = unpack(&y);
     let y_f = s.regressor(&geometry(), LAMBDA, &q, &qd);
@@ -617,19 +639,13 @@ fn least_squares_gain_lyapunov_identity_fails_for_the_wrong_sign_of_the_predicti
     // The identity must be able to fail: with φ̂̇ = P(Yᵀr + κY_fᵀ(Y_fφ̂ − W[τ])) V̇₂ gains
     // 2κ‖Y_fφ̃‖² over the claim, and here V₂ grows.
     let ctl = AnyController::new(composite_spec(asymptotic(), 1e-4)).expect("valid");
-    let (q, t) = (Vector3::new(0.1, 1.0, 1.5), 3.0);
-    let phi = params().to_vector() * 0.5;
-    let qd = ctl
-        .evaluate_with(&phi, &q, &Vector3::zeros(), &Circle::paper().sample(t))
-        .expect("evaluates")
-        .reference
-        .velocity;
-    let base = consistent(
+    let WrongSignState {
         q,
         qd,
+        t,
         phi,
-        (Vector3::new(-0.4, 1.1, 0.9), Vector3::new(0.8, -0.5, 0.2)),
-    );
+        state: base,
+    } = wrong_sign_state(&ctl);
     let p = SMatrix::<f64, 12, 12>::from_diagonal(&AdaptationConfig::<f64>::paper().gamma);
     let (mu, y) = (0.5, ls_pack(&base, &p));
     let (_, claimed) = ls_lyapunov(&ctl, &y, t, mu);
