@@ -37,27 +37,6 @@ pub fn fourier_from_scenario(text: &str, lead_in: f32) -> Result<TrajectorySpec,
     })
 }
 
-/// The series of a [`TrajectorySpec::Fourier`] (what the board follows after the blend).
-pub fn series(spec: &TrajectorySpec) -> Option<FourierTrajectory<f32>> {
-    match *spec {
-        TrajectorySpec::Fourier {
-            center,
-            base_frequency,
-            sine,
-            cosine,
-            ramp_rate,
-            ..
-        } => Some(FourierTrajectory {
-            center,
-            base_frequency,
-            sine,
-            cosine,
-            ramp_rate,
-        }),
-        _ => None,
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

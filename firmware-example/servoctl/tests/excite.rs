@@ -12,7 +12,7 @@ use firmware_example::protocol::messages::{Request, Response, ServoState, SubTas
 use nalgebra::{Vector2, Vector3};
 use servoctl::client::Client;
 use servoctl::emulator::Emulator;
-use servoctl::excite::{fourier_from_scenario, series};
+use servoctl::excite::fourier_from_scenario;
 use servoctl::record::CsvRecorder;
 use servoctl::transport;
 use std::time::Duration;
@@ -31,7 +31,7 @@ fn scenario() -> String {
 #[test]
 fn the_board_follows_the_excite_scenario() {
     let spec = fourier_from_scenario(&scenario(), LEAD_IN).expect("excite.toml has a series");
-    let series = series(&spec).expect("a Fourier spec");
+    let series = spec.fourier_series().expect("a Fourier spec");
     let e = Emulator::spawn("127.0.0.1:0", SPEED).expect("listens");
     let mut c = Client::new(transport::tcp(&e.addr().to_string()).expect("connects"));
     c.timeout = Duration::from_millis(1000);

@@ -5,6 +5,7 @@
 //! rad, lengths in m, times in s, torques in N·m, step times in counts of the board's
 //! cycle counter ([`Status::counter_hz`] converts).
 
+use controller_core::identification::excitation::FourierTrajectory;
 pub use controller_core::identification::excitation::HARMONICS;
 use core::fmt;
 use heapless::String;
@@ -95,6 +96,30 @@ pub enum TrajectorySpec {
         /// Duration of the blend to the centre, s (0: start at once, if x_d is near c).
         lead_in: f32,
     },
+}
+
+impl TrajectorySpec {
+    /// The series of a [`TrajectorySpec::Fourier`] (what the board follows after the blend);
+    /// `None` for the other paths.
+    pub fn fourier_series(&self) -> Option<FourierTrajectory<f32>> {
+        match *self {
+            TrajectorySpec::Fourier {
+                center,
+                base_frequency,
+                sine,
+                cosine,
+                ramp_rate,
+                ..
+            } => Some(FourierTrajectory {
+                center,
+                base_frequency,
+                sine,
+                cosine,
+                ramp_rate,
+            }),
+            _ => None,
+        }
+    }
 }
 
 /// What the host can change and save: gains, torque limits, sub-task, trajectory.

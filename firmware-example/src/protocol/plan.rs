@@ -679,24 +679,8 @@ mod tests {
     }
 
     fn series_of(spec: &TrajectorySpec) -> FourierTrajectory<f32> {
-        let TrajectorySpec::Fourier {
-            center,
-            base_frequency,
-            sine,
-            cosine,
-            ramp_rate,
-            ..
-        } = *spec
-        else {
-            panic!("{spec:?} is not a series");
-        };
-        FourierTrajectory {
-            center,
-            base_frequency,
-            sine,
-            cosine,
-            ramp_rate,
-        }
+        spec.fourier_series()
+            .unwrap_or_else(|| panic!("{spec:?} is not a series"))
     }
 
     /// The example rig's limits (`HandlerConfig::example`) on the example arm.
