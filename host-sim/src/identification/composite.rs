@@ -93,34 +93,53 @@ pub fn plain_version(s: &Scenario) -> Scenario {
     p
 }
 
+/// The samples of `s` run to its end; refused, naming the outcome, if it stopped early.
+fn completed_run(s: &Scenario) -> Result<Vec<Sample>, String> {
+    let r = sim::run(s, RunOptions::default())?;
+    match r.outcome {
+        sim::Outcome::Completed => Ok(r.samples),
+        other => Err(format!("{}: {other:?}", s.name)),
+    }
+}
+
+/// ‖φ̂ − φ‖/‖φ‖ at one sample.
+fn estimate_error(x: &Sample, truth: &ParameterVector<f64>) -> f64 {
+    (ParameterVector::from(x.phihat) - truth).norm() / truth.norm()
+}
+
+/// [`estimate_error`] at the first sample at or after `t` (the last one if none is).
+fn estimate_error_at(samples: &[Sample], truth: &ParameterVector<f64>, t: f64) -> f64 {
+    samples
+        .iter()
+        .find(|x| x.t >= t - 1e-9)
+        .or(samples.last())
+        .map_or(f64::NAN, |x| estimate_error(x, truth))
+}
+
+/// (φ̂ᵢ − φᵢ)/φᵢ at the last sample.
+fn final_relative_errors(samples: &[Sample], truth: &ParameterVector<f64>) -> [f64; 12] {
+    let phi = samples.last().map_or([f64::NAN; 12], |x| x.phihat);
+    core::array::from_fn(|i| (phi[i] - truth[i]) / truth[i])
+}
+
 fn measure(s: &Scenario, what: &str) -> Result<(RunMetrics, Vec<Sample>), String> {
     let truth = s.plant.resolve()?.1.to_vector();
-    let r = sim::run(s, RunOptions::default())?;
-    if !matches!(r.outcome, sim::Outcome::Completed) {
-        return Err(format!("{}: {:?}", s.name, r.outcome));
-    }
-    let error = |x: &Sample| (ParameterVector::from(x.phihat) - truth).norm() / truth.norm();
-    let at = |t: f64| {
-        r.samples
-            .iter()
-            .find(|x| x.t >= t - 1e-9)
-            .or(r.samples.last())
-            .map_or(f64::NAN, error)
-    };
-    let t_end = r.samples.last().map_or(0.0, |x| x.t);
-    let last_above = r.samples.iter().rposition(|x| error(x) >= TARGET_ERROR);
+    let samples = completed_run(s)?;
+    let error = |x: &Sample| estimate_error(x, &truth);
+    let at = |t: f64| estimate_error_at(&samples, &truth, t);
+    let t_end = samples.last().map_or(0.0, |x| x.t);
+    let last_above = samples.iter().rposition(|x| error(x) >= TARGET_ERROR);
     let below_target_from = match last_above {
         None => Some(0.0),
-        Some(i) if i + 1 < r.samples.len() => r.samples.get(i + 1).map(|x| x.t),
+        Some(i) if i + 1 < samples.len() => samples.get(i + 1).map(|x| x.t),
         Some(_) => None,
     };
-    let after = |t: f64| r.samples.iter().filter(move |x| x.t > t);
+    let after = |t: f64| samples.iter().filter(move |x| x.t > t);
     let max_error_after_target_time = after(TARGET_TIME).map(error).fold(0.0, f64::max);
     let norm_e = |x: &Sample| x.e[0].hypot(x.e[1]);
     let max_task_error_after_10s = after(10.0).map(norm_e).fold(0.0, f64::max);
     let (sum, n) = after(10.0).fold((0.0, 0usize), |(a, n), x| (a + norm_e(x).powi(2), n + 1));
-    let final_phi = r.samples.last().map_or([f64::NAN; 12], |x| x.phihat);
-    let final_relative_errors = core::array::from_fn(|i| (final_phi[i] - truth[i]) / truth[i]);
+    let final_relative_errors = final_relative_errors(&samples, &truth);
     Ok((
         RunMetrics {
             name: s.name.clone(),
@@ -133,7 +152,7 @@ fn measure(s: &Scenario, what: &str) -> Result<(RunMetrics, Vec<Sample>), String
             rms_task_error_after_10s: (sum / n.max(1) as f64).sqrt(),
             final_relative_errors,
         },
-        r.samples,
+        samples,
     ))
 }
 
@@ -146,28 +165,16 @@ fn measure_payload(s: &Scenario) -> Result<PayloadMetrics, String> {
     let (geometry, params) = s.plant.resolve()?;
     let before = params.to_vector();
     let truth = with_tip_payload(&params, geometry.link_lengths, step.mass).to_vector();
-    let r = sim::run(s, RunOptions::default())?;
-    if !matches!(r.outcome, sim::Outcome::Completed) {
-        return Err(format!("{}: {:?}", s.name, r.outcome));
-    }
-    let error = |x: &Sample| (ParameterVector::from(x.phihat) - truth).norm() / truth.norm();
-    let at = |t: f64| {
-        r.samples
-            .iter()
-            .find(|x| x.t >= t - 1e-9)
-            .or(r.samples.last())
-            .map_or(f64::NAN, error)
-    };
-    let t_end = r.samples.last().map_or(0.0, |x| x.t);
-    let last_above = r
-        .samples
+    let samples = completed_run(s)?;
+    let at = |t: f64| estimate_error_at(&samples, &truth, t);
+    let t_end = samples.last().map_or(0.0, |x| x.t);
+    let last_above = samples
         .iter()
-        .rposition(|x| x.t <= step.time || error(x) >= TARGET_ERROR);
+        .rposition(|x| x.t <= step.time || estimate_error(x, &truth) >= TARGET_ERROR);
     let settle_time = match last_above {
-        Some(i) if i + 1 < r.samples.len() => r.samples.get(i + 1).map(|x| x.t - step.time),
+        Some(i) if i + 1 < samples.len() => samples.get(i + 1).map(|x| x.t - step.time),
         _ => None,
     };
-    let final_phi = r.samples.last().map_or([f64::NAN; 12], |x| x.phihat);
     let excursion = |samples: &[Sample]| {
         samples
             .iter()
@@ -175,10 +182,7 @@ fn measure_payload(s: &Scenario) -> Result<PayloadMetrics, String> {
             .map(|x| x.e[0].hypot(x.e[1]))
             .fold(0.0, f64::max)
     };
-    let plain = sim::run(&plain_version(s), RunOptions::default())?;
-    if !matches!(plain.outcome, sim::Outcome::Completed) {
-        return Err(format!("{}-plain: {:?}", s.name, plain.outcome));
-    }
+    let plain = completed_run(&plain_version(s))?;
     Ok(PayloadMetrics {
         mass: step.mass,
         time: step.time,
@@ -189,10 +193,10 @@ fn measure_payload(s: &Scenario) -> Result<PayloadMetrics, String> {
             at(t_end),
         ],
         settle_time,
-        final_relative_errors: core::array::from_fn(|i| (final_phi[i] - truth[i]) / truth[i]),
+        final_relative_errors: final_relative_errors(&samples, &truth),
         change: core::array::from_fn(|i| truth[i] - before[i]),
-        max_task_error_after_step: excursion(&r.samples),
-        plain_max_task_error_after_step: excursion(&plain.samples),
+        max_task_error_after_step: excursion(&samples),
+        plain_max_task_error_after_step: excursion(&plain),
     })
 }
 
