@@ -846,3 +846,50 @@ fn least_squares_gain_settings_are_checked_and_named() {
         ))
     );
 }
+
+#[test]
+fn least_squares_gain_continuous_rates_use_p() {
+    // The continuous-time rates of a law with the least-squares gain are P·(…) at its current
+    // P, not Γ·(…): after some ticks P is no longer diagonal, so the two differ.
+    let mut spec = composite_spec(asymptotic(), 1e-4);
+    spec.model = least_squares_model();
+    let mut ctl = AnyController::new(spec).expect("valid");
+    let circle = Circle::paper();
+    let mut x = SVector::<f64, 6>::from([0.1, 0.5, 1.5, 0.0, 0.0, 0.0]);
+    for k in 0..20_000 {
+        let t = k as f64 * 1e-4;
+        let (q, qd) = split(&x);
+        let tau = ctl.step(&q, &qd, &circle.sample(t)).expect("step").torque;
+        x = rk4(&|_t, s: &SVector<f64, 6>| plant_rhs(s, &tau), t, &x, 1e-4);
+    }
+    let (q, qd) = split(&x);
+    let phi = *ctl.parameters();
+    let ev = ctl
+        .evaluate_with(&phi, &q, &qd, &circle.sample(2.0))
+        .expect("evaluates");
+    let p = *ctl.composite().expect("composite").gain();
+    let direction = ev.regressor.transpose_times(&ev.filtered_error);
+    let off_diagonal = (p - SMatrix::<f64, 12, 12>::from_diagonal(&p.diagonal())).amax();
+    assert!(
+        off_diagonal > 1e-6,
+        "P must have left its diagonal start: {off_diagonal:e}"
+    );
+    let expected = p * direction;
+    let rate = ctl.parameter_rate(&ev);
+    assert!(
+        (rate - expected).amax() <= 1e-12 * (1.0 + expected.amax()),
+        "{rate} vs {expected}"
+    );
+    let gamma_form = least_squares_gamma().component_mul(&direction);
+    assert!(
+        (rate - gamma_form).amax() > 1e-9,
+        "P·Yᵀr must differ from Γ∘Yᵀr here"
+    );
+}
+
+fn least_squares_gamma() -> ParameterVector<f64> {
+    match least_squares_model::<f64>() {
+        ModelKnowledge::Composite { adaptation, .. } => adaptation.gamma,
+        _ => unreachable!(),
+    }
+}

@@ -472,7 +472,8 @@ impl<T: Real> Composite<T> {
         &self.covariance
     }
 
-    /// The prediction part of φ̂̇, −Γκ Y_fᵀ(Y_f φ̂ − W[τ]), at the continuous-time filter state
+    /// The prediction part of φ̂̇, −Γκ Y_fᵀ(Y_f φ̂ − W[τ]) (−Pκ Y_fᵀ(…) with the least-squares
+    /// gain, at the current P), at the continuous-time filter state
     /// (for a simulation that integrates the filter with the plant; add it to
     /// [`ParameterLaw::rate`]).
     pub fn prediction_rate(
@@ -490,7 +491,16 @@ impl<T: Real> Composite<T> {
             estimate,
             self.composite.prediction_weight,
         );
-        self.adaptive.config.gamma.component_mul(&term)
+        self.gain_times(&term)
+    }
+
+    /// Γ v, or P v with the least-squares gain.
+    fn gain_times(&self, v: &ParameterVector<T>) -> ParameterVector<T> {
+        if self.composite.least_squares_gain.is_some() {
+            self.covariance * v
+        } else {
+            self.adaptive.config.gamma.component_mul(v)
+        }
     }
 }
 
@@ -632,9 +642,10 @@ impl<T: Real> ParameterLaw<T> for Composite<T> {
         self.adaptive.set_parameters(phi)
     }
 
-    /// The tracking part Γ Yᵀr; the prediction part is [`Composite::prediction_rate`].
+    /// The tracking part Γ Yᵀr (P Yᵀr with the least-squares gain, at the current P); the
+    /// prediction part is [`Composite::prediction_rate`].
     fn rate(&self, regressor: &Regressor<T>, filtered_error: &Vector3<T>) -> ParameterVector<T> {
-        self.adaptive.rate(regressor, filtered_error)
+        self.gain_times(&regressor.transpose_times(filtered_error))
     }
 
     /// φ̂ₖ₊₁ = φ̂ₖ + T_s Γ(Yₖᵀrₖ − κY_fₖᵀ(Y_fₖφ̂ₖ − W[τ]ₖ)) (forward Euler as for the plain
