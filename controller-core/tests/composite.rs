@@ -508,23 +508,11 @@ fn composite_estimate_converges_on_exciting_motion_where_the_plain_one_does_not(
 // ---- Composite adaptation with the least-squares gain -------------------------------------
 
 /// The least-squares gain's settings of the committed scenarios (`composite-set2`,
-/// `excite-composite`): λ = 5 rad/s, κ = 1, memory 2 s, P(0) = 20 for β and p, the paper's Γ
-/// for friction and gravity.
+/// `excite-composite`).
 fn least_squares_model<T: controller_core::scalar::Real>() -> ModelKnowledge<T> {
-    let mut adaptation = AdaptationConfig::<T>::paper();
-    for g in adaptation.gamma.iter_mut().take(6) {
-        *g = T::lit(20.0);
-    }
     ModelKnowledge::Composite {
-        adaptation,
-        prediction: CompositeConfig {
-            filter_bandwidth: T::lit(5.0),
-            prediction_weight: T::lit(1.0),
-            least_squares_gain: Some(LeastSquaresGain {
-                memory: T::lit(2.0),
-                max_trace: T::lit(1e4),
-            }),
-        },
+        adaptation: AdaptationConfig::composite_prior(),
+        prediction: CompositeConfig::least_squares(),
     }
 }
 
@@ -888,8 +876,5 @@ fn least_squares_gain_continuous_rates_use_p() {
 }
 
 fn least_squares_gamma() -> ParameterVector<f64> {
-    match least_squares_model::<f64>() {
-        ModelKnowledge::Composite { adaptation, .. } => adaptation.gamma,
-        _ => unreachable!(),
-    }
+    AdaptationConfig::composite_prior().gamma
 }

@@ -61,6 +61,18 @@ impl<T: Real> AdaptationConfig<T> {
         }
     }
 
+    /// [`Self::paper`] with Γ = P(0) = 20 for the six inertial lumps β, p: the prior of the
+    /// least-squares gain ([`CompositeConfig::least_squares`]) — a variance that says "unknown"
+    /// (the paper's 0.035..1.5 would hold them near φ̂(0) for minutes); friction and gravity keep
+    /// the paper's Γ.
+    pub fn composite_prior() -> Self {
+        let mut c = Self::paper();
+        for g in c.gamma.iter_mut().take(6) {
+            *g = T::lit(20.0);
+        }
+        c
+    }
+
     /// Γ ≥ 0 and finite, φ̂(0) finite, bounds ordered and containing φ̂(0).
     pub fn validate(&self) -> Result<(), ConfigError> {
         if !self.gamma.iter().all(|g| g.finite() && *g >= T::zero()) {
@@ -366,6 +378,22 @@ pub struct LeastSquaresGain<T> {
 }
 
 impl<T: Real> CompositeConfig<T> {
+    /// The least-squares gain as host-sim's composite scenarios run it (with
+    /// [`AdaptationConfig::composite_prior`]): λ = 5 rad/s, κ = 1, memory 2 s, tr_max 10⁴.
+    /// λ is faster than identification's 2 rad/s because the prediction error is weighed
+    /// against a tracking error that moves at the motion's own rates (host-sim/COMPOSITE.md
+    /// and the README's "Composite adaptation" give the sweep behind the choice).
+    pub fn least_squares() -> Self {
+        Self {
+            filter_bandwidth: T::lit(5.0),
+            prediction_weight: T::one(),
+            least_squares_gain: Some(LeastSquaresGain {
+                memory: T::lit(2.0),
+                max_trace: T::lit(1e4),
+            }),
+        }
+    }
+
     /// λ finite and > 0, κ finite and ≥ 0.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let lam = self.filter_bandwidth;

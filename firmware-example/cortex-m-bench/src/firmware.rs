@@ -32,7 +32,7 @@ use controller_core::scalar::{SIN_COS_F32_MAX_ERROR, SIN_COS_F32_RANGE};
 use controller_core::supervision::{MomentumObserver, Reactions, Supervisor};
 use controller_core::{
     AdaptationConfig, Adaptive, Composite, CompositeConfig, Controller, ControllerConfig, DesiredSample,
-    LeastSquaresGain, ParameterLaw, ParameterVector, StepError, StepOutput,
+    ParameterLaw, ParameterVector, StepError, StepOutput,
 };
 use core::ffi::c_void;
 use core::hint::black_box;
@@ -178,19 +178,11 @@ impl Identification {
         );
         law.set_parameters(adaptive_estimate()).ok()?;
         let mut composite = Controller::new(*config, law, paper_subtask()).ok()?;
-        let mut gamma = AdaptationConfig::paper();
-        for g in gamma.gamma.iter_mut().take(6) {
-            *g = 20.0;
-        }
         let mut ls_law = Composite::new(
-            gamma,
+            AdaptationConfig::composite_prior(),
             CompositeConfig {
                 filter_bandwidth: BENCH_COMPOSITE_BANDWIDTH,
-                prediction_weight: 1.0,
-                least_squares_gain: Some(LeastSquaresGain {
-                    memory: 2.0,
-                    max_trace: 1e4,
-                }),
+                ..CompositeConfig::least_squares()
             },
         );
         ls_law.set_parameters(adaptive_estimate()).ok()?;

@@ -31,7 +31,7 @@ use controller_core::model::regressor::Regressor;
 use controller_core::model::trig::JointTrig;
 use controller_core::{
     AdaptationConfig, AnyTrajectory, CompositeConfig, ControllerConfig, ControllerSpec, Gains,
-    LeastSquaresGain, ModelKnowledge, NullSpaceChoice, ParameterVector,
+    ModelKnowledge, NullSpaceChoice,
 };
 use controller_core::{ArmGeometry, DynamicParameters, PhysicalParameters, Trajectory};
 use nalgebra::{SMatrix, Vector3};
@@ -436,47 +436,14 @@ pub fn scenario(
     }
 }
 
-/// λ of composite adaptation in the exciting scenarios and `composite-set2`, rad/s: faster
-/// than identification's 2 rad/s, because the law's prediction error is compared with a
-/// tracking error that moves at the motion's own rates (README "Composite adaptation": the
-/// sweep that chose it).
-pub const COMPOSITE_BANDWIDTH: f64 = 5.0;
-/// κ of composite adaptation, rad/(N·m·s).
-pub const COMPOSITE_WEIGHT: f64 = 1.0;
-/// The memory of the least-squares gain while P is small, s.
-pub const COMPOSITE_MEMORY: f64 = 2.0;
-/// The bound on tr P (bounded-gain forgetting).
-pub const COMPOSITE_MAX_TRACE: f64 = 1e4;
-/// P(0) of the inertial lumps β, p: a prior variance that says "unknown" (the paper's Γ of
-/// 0.035..1.5 would hold them near φ̂(0) for minutes); friction and gravity keep the paper's Γ.
-pub const COMPOSITE_PRIOR_INERTIA: f64 = 20.0;
-
-/// The composite law of the committed scenarios: the least-squares gain from
-/// P(0) = [`composite_prior`], φ̂(0) = 0.
+/// The composite law of the committed scenarios: the least-squares gain
+/// ([`CompositeConfig::least_squares`]) from P(0) = [`AdaptationConfig::composite_prior`],
+/// φ̂(0) = 0.
 pub fn composite_model() -> ModelKnowledge<f64> {
-    let mut adaptation = AdaptationConfig::<f64>::paper();
-    adaptation.gamma = composite_prior();
-    adaptation.initial_estimate = ParameterVector::zeros();
     ModelKnowledge::Composite {
-        adaptation,
-        prediction: CompositeConfig {
-            filter_bandwidth: COMPOSITE_BANDWIDTH,
-            prediction_weight: COMPOSITE_WEIGHT,
-            least_squares_gain: Some(LeastSquaresGain {
-                memory: COMPOSITE_MEMORY,
-                max_trace: COMPOSITE_MAX_TRACE,
-            }),
-        },
+        adaptation: AdaptationConfig::composite_prior(),
+        prediction: CompositeConfig::least_squares(),
     }
-}
-
-/// P(0): the paper's Γ with the six inertial lumps at [`COMPOSITE_PRIOR_INERTIA`].
-pub fn composite_prior() -> ParameterVector<f64> {
-    let mut p = AdaptationConfig::<f64>::paper().gamma;
-    for x in p.iter_mut().take(6) {
-        *x = COMPOSITE_PRIOR_INERTIA;
-    }
-    p
 }
 
 /// The composite-adaptation version of an excitation scenario ([`composite_model`]).
