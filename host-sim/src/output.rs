@@ -189,6 +189,25 @@ pub fn copy_figures(from: &Path, to: &Path, stems: &[impl AsRef<str>]) -> Result
     Ok(())
 }
 
+/// A whole-file report: `md` as `out/<name>`; with `snapshot`, also as `<snapshot>/<name>`
+/// with its figures (`<stem>.png` from `out`) copied into `<snapshot>/figures/` (the layout the
+/// committed host-sim/*.md link to).
+pub fn write_report(
+    out: &Path,
+    snapshot: Option<&Path>,
+    name: &str,
+    md: &str,
+    figures: &[impl AsRef<str>],
+) -> Result<(), String> {
+    std::fs::write(out.join(name), md).map_err(|e| format!("{}: {e}", out.display()))?;
+    if let Some(dir) = snapshot {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        std::fs::write(dir.join(name), md).map_err(|e| format!("{}: {e}", dir.display()))?;
+        copy_figures(out, &dir.join("figures"), figures)?;
+    }
+    Ok(())
+}
+
 /// The columns of `sweep.csv`: run index, completed (0/1), the drawn φ and initial state, and
 /// the run's metrics (`n/a` where a window was empty).
 pub fn sweep_columns() -> Vec<String> {

@@ -335,18 +335,7 @@ pub fn composite(out: &Path, snapshot: Option<&Path>) -> Result<CompositeReport,
         tracking,
     ];
     save(&out.join(FIGURE), &panels, (1000, 1200))?;
-    let md = markdown(&report);
-    std::fs::write(out.join("COMPOSITE.md"), &md).map_err(|e| format!("{}: {e}", out.display()))?;
-    if let Some(dir) = snapshot {
-        let figures = dir.join("figures");
-        std::fs::create_dir_all(&figures).map_err(|e| format!("{}: {e}", figures.display()))?;
-        std::fs::write(dir.join("COMPOSITE.md"), &md).map_err(|e| format!("{}: {e}", dir.display()))?;
-        let (from, to) = (
-            out.join(format!("{FIGURE}.png")),
-            figures.join(format!("{FIGURE}.png")),
-        );
-        std::fs::copy(&from, &to).map_err(|e| format!("{} -> {}: {e}", from.display(), to.display()))?;
-    }
+    crate::output::write_report(out, snapshot, "COMPOSITE.md", &markdown(&report), &[FIGURE])?;
     Ok(report)
 }
 

@@ -397,18 +397,13 @@ pub fn identification(out: &Path, snapshot: Option<&Path>, options: &BatchOption
         }],
         (1000, 500),
     )?;
-    let md = markdown(&report, &excite);
-    std::fs::write(out.join("IDENTIFICATION.md"), &md).map_err(|e| format!("{}: {e}", out.display()))?;
-    if let Some(dir) = snapshot {
-        let figures = dir.join("figures");
-        std::fs::create_dir_all(&figures).map_err(|e| format!("{}: {e}", figures.display()))?;
-        std::fs::write(dir.join("IDENTIFICATION.md"), &md).map_err(|e| format!("{}: {e}", dir.display()))?;
-        let (from, to) = (
-            out.join(format!("{figure}.png")),
-            figures.join(format!("{figure}.png")),
-        );
-        std::fs::copy(&from, &to).map_err(|e| format!("{} -> {}: {e}", from.display(), to.display()))?;
-    }
+    crate::output::write_report(
+        out,
+        snapshot,
+        "IDENTIFICATION.md",
+        &markdown(&report, &excite),
+        &[figure],
+    )?;
     Ok(report)
 }
 
