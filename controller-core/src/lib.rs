@@ -48,6 +48,7 @@ pub use control::config::{ControllerConfig, Gains, InputLimits};
 pub use control::controller::{Controller, StepDiagnostics, StepOutput, TaskController};
 pub use control::law::{Evaluation, Flags};
 pub use control::null_space::{Asymptotic, AsymptoticByDefinition, NoSubTask, NullSpace, Remark4};
+pub use control::split_composite::{CompositeBackground, CompositeBlock, EstimateIncrement, SplitComposite};
 pub use error::{ConfigError, Input, StepError};
 pub use joint::{Joint, JointSelector};
 pub use linalg::pseudo_inverse::SingularityConfig;

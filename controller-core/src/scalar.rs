@@ -13,6 +13,8 @@ pub trait Real: RealField + Copy + PartialOrd {
     fn sin_cos_fast(self) -> (Self, Self);
     /// Converts a literal; exact for `f64`, rounded to nearest for `f32`.
     fn lit(value: f64) -> Self;
+    /// Converts a count (rounded to nearest for `f32` above 2²⁴; one instruction on an FPU).
+    fn from_count(count: u32) -> Self;
     /// Widens to `f64` (exact for both types).
     fn to_f64(self) -> f64;
     /// `true` unless the value is NaN or ±∞.
@@ -44,6 +46,10 @@ impl Real for f64 {
     #[inline]
     fn lit(value: f64) -> f64 {
         value
+    }
+    #[inline]
+    fn from_count(count: u32) -> f64 {
+        f64::from(count)
     }
     #[inline]
     fn to_f64(self) -> f64 {
@@ -95,6 +101,10 @@ impl Real for f32 {
     #[inline]
     fn lit(value: f64) -> f32 {
         value as f32
+    }
+    #[inline]
+    fn from_count(count: u32) -> f32 {
+        count as f32
     }
     #[inline]
     fn to_f64(self) -> f64 {

@@ -8,7 +8,6 @@ mod common;
 use common::*;
 use controller_core::identification::compact_filter::CompactFilter;
 use controller_core::identification::composite::prediction_error_term;
-use controller_core::identification::excitation::FourierTrajectory;
 use controller_core::identification::filtered_regressor::{FilterState, FilteredRegressor, TorqueInput};
 use controller_core::identification::momentum_regressor::RegressorMatrix;
 use controller_core::model::dynamics::inertia;
@@ -25,6 +24,7 @@ fn composite_config() -> CompositeConfig<f64> {
         filter_bandwidth: LAMBDA,
         prediction_weight: KAPPA,
         least_squares_gain: None,
+        background_ticks: None,
     }
 }
 
@@ -39,32 +39,6 @@ fn composite_spec(null_space: NullSpaceChoice<f64>, period: f64) -> ControllerSp
     s.config.torque_limit = [1e9; 3];
     s
 }
-
-/// The exciting trajectory `host-sim excite --seed 1` designed (host-sim/scenarios/excite.toml).
-fn exciting() -> FourierTrajectory<f64> {
-    FourierTrajectory {
-        center: [0.5436686560987373, 0.5021674670756061],
-        base_frequency: 0.6283185307179586,
-        sine: [
-            [0.00018913804572257245, -0.2564715331309502],
-            [0.07917232791729148, 0.045642906240026815],
-            [-0.02358583791185169, 0.08687357159634981],
-            [0.04178909022736494, 0.001170662253668087],
-            [-0.00025480622755824064, 0.03468010809929007],
-        ],
-        cosine: [
-            [0.01522273069092676, 0.21823428598129632],
-            [-0.11971098573159596, 0.10186475392794984],
-            [0.0423805639019343, -0.09336507304597737],
-            [-0.03480122622433554, 0.07188066916462785],
-            [-0.10378341342493619, -0.04270046528470878],
-        ],
-        ramp_rate: 1.0,
-    }
-}
-
-/// The state on the exciting trajectory's start that has no task error: θ(0) of excite.toml.
-const EXCITE_START: [f64; 3] = [0.1, 0.5, 1.5];
 
 #[test]
 fn per_tick_filter_equals_the_reference_filtered_regressor_along_the_plant() {
@@ -462,6 +436,7 @@ fn convergence(gamma: ParameterVector<f64>, kappa: Option<f64>, seconds: usize) 
                 filter_bandwidth: LAMBDA,
                 prediction_weight: k,
                 least_squares_gain: None,
+                background_ticks: None,
             },
         },
         None => ModelKnowledge::Adaptive(adaptation),
@@ -779,6 +754,7 @@ fn least_squares_composite_tracks_set_2_better_than_the_plain_law() {
             filter_bandwidth: 2.0,
             prediction_weight: 1.0,
             least_squares_gain: None,
+            background_ticks: None,
         },
     });
     let least_squares = set2_run::<f64>(least_squares_model());

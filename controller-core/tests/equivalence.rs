@@ -283,6 +283,7 @@ fn step_is_the_law_then_the_clip_then_the_euler_update() {
                         filter_bandwidth: 2.0,
                         prediction_weight: 0.1,
                         least_squares_gain: None,
+                        background_ticks: None,
                     },
                 };
             }

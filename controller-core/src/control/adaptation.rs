@@ -207,8 +207,8 @@ impl<T: Real> ParameterLaw<T> for ExactModel<T> {
 /// The adaptive controller (34) with the update (35).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Adaptive<T: Real> {
-    config: AdaptationConfig<T>,
-    estimate: ParameterVector<T>,
+    pub(crate) config: AdaptationConfig<T>,
+    pub(crate) estimate: ParameterVector<T>,
     /// Γ T_s, the per-sample gain of the discrete update.
     gamma_dt: ParameterVector<T>,
 }
@@ -314,7 +314,7 @@ impl<T: Real> Adaptive<T> {
 
     /// Clips `estimate` into the box, if any; returns whether it acted.
     #[inline(always)]
-    fn project(&self, estimate: &mut ParameterVector<T>) -> bool {
+    pub(crate) fn project(&self, estimate: &mut ParameterVector<T>) -> bool {
         let (next, limited) = self.project_array((*estimate).into());
         *estimate = ParameterVector::from(next);
         limited
@@ -363,6 +363,11 @@ pub struct CompositeConfig<T> {
     /// well-conditioned ones (README "Composite adaptation").
     #[cfg_attr(feature = "serde", serde(default))]
     pub least_squares_gain: Option<LeastSquaresGain<T>>,
+    /// `None`: the whole update runs in the servo tick ([`Composite`]). `Some(N)`: it is split
+    /// ([`crate::control::split_composite`]): the servo tick only sums, and a background task
+    /// runs the filter and the prediction (or least-squares) update once per block of N ticks.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub background_ticks: Option<u32>,
 }
 
 /// The least-squares gain P of composite adaptation, with bounded-gain forgetting
@@ -391,6 +396,7 @@ impl<T: Real> CompositeConfig<T> {
                 memory: T::lit(2.0),
                 max_trace: T::lit(1e4),
             }),
+            background_ticks: None,
         }
     }
 
@@ -406,6 +412,11 @@ impl<T: Real> CompositeConfig<T> {
         if !(k.finite() && k >= T::zero()) {
             return Err(ConfigError::Negative(
                 "model.composite.prediction.prediction_weight",
+            ));
+        }
+        if self.background_ticks == Some(0) {
+            return Err(ConfigError::NotPositive(
+                "model.composite.prediction.background_ticks",
             ));
         }
         if let Some(g) = &self.least_squares_gain {

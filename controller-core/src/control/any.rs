@@ -6,6 +6,7 @@ use super::config::ControllerConfig;
 use super::controller::{Controller, StepDiagnostics, StepOutput};
 use super::law::Evaluation;
 use super::null_space::{Asymptotic, NoSubTask, Remark4};
+use super::split_composite::{CompositeBackground, EstimateIncrement, SplitComposite};
 use crate::error::{ConfigError, StepError};
 use crate::identification::filtered_regressor::FilterState;
 use crate::joint::{self, Joint};
@@ -134,6 +135,12 @@ pub enum AnyController<T: Real> {
     CompositeThird(Controller<T, Composite<T>, Asymptotic<JointTarget<T, joint::Third>>>),
     CompositeAsymptotic(Controller<T, Composite<T>, Asymptotic<AnySubTask<T>>>),
     CompositeRemark4(Controller<T, Composite<T>, Remark4<AnySubTask<T>>>),
+    SplitNone(Controller<T, SplitComposite<T>, NoSubTask>),
+    SplitFirst(Controller<T, SplitComposite<T>, Asymptotic<JointTarget<T, joint::First>>>),
+    SplitSecond(Controller<T, SplitComposite<T>, Asymptotic<JointTarget<T, joint::Second>>>),
+    SplitThird(Controller<T, SplitComposite<T>, Asymptotic<JointTarget<T, joint::Third>>>),
+    SplitAsymptotic(Controller<T, SplitComposite<T>, Asymptotic<AnySubTask<T>>>),
+    SplitRemark4(Controller<T, SplitComposite<T>, Remark4<AnySubTask<T>>>),
 }
 
 /// Calls the same method on whichever typed controller is inside.
@@ -158,6 +165,12 @@ macro_rules! each {
             AnyController::CompositeThird($c) => $body,
             AnyController::CompositeAsymptotic($c) => $body,
             AnyController::CompositeRemark4($c) => $body,
+            AnyController::SplitNone($c) => $body,
+            AnyController::SplitFirst($c) => $body,
+            AnyController::SplitSecond($c) => $body,
+            AnyController::SplitThird($c) => $body,
+            AnyController::SplitAsymptotic($c) => $body,
+            AnyController::SplitRemark4($c) => $body,
         }
     };
 }
@@ -236,6 +249,20 @@ impl<T: Real> AnyController<T> {
             ModelKnowledge::Composite {
                 adaptation,
                 prediction,
+            } if prediction.background_ticks.is_some() => build!(
+                spec.config,
+                SplitComposite::new(adaptation, prediction),
+                spec.null_space,
+                SplitNone,
+                SplitFirst,
+                SplitSecond,
+                SplitThird,
+                SplitAsymptotic,
+                SplitRemark4
+            ),
+            ModelKnowledge::Composite {
+                adaptation,
+                prediction,
             } => build!(
                 spec.config,
                 Composite::new(adaptation, prediction),
@@ -274,6 +301,53 @@ impl<T: Real> AnyController<T> {
             AnyController::CompositeRemark4(c) => Some(c.parameter_law()),
             _ => None,
         }
+    }
+
+    /// The split composite law's servo half inside, if it is one.
+    pub fn split_composite(&self) -> Option<&SplitComposite<T>> {
+        match self {
+            AnyController::SplitNone(c) => Some(c.parameter_law()),
+            AnyController::SplitFirst(c) => Some(c.parameter_law()),
+            AnyController::SplitSecond(c) => Some(c.parameter_law()),
+            AnyController::SplitThird(c) => Some(c.parameter_law()),
+            AnyController::SplitAsymptotic(c) => Some(c.parameter_law()),
+            AnyController::SplitRemark4(c) => Some(c.parameter_law()),
+            _ => None,
+        }
+    }
+
+    fn split_composite_mut(&mut self) -> Option<&mut SplitComposite<T>> {
+        match self {
+            AnyController::SplitNone(c) => Some(c.parameter_law_mut()),
+            AnyController::SplitFirst(c) => Some(c.parameter_law_mut()),
+            AnyController::SplitSecond(c) => Some(c.parameter_law_mut()),
+            AnyController::SplitThird(c) => Some(c.parameter_law_mut()),
+            AnyController::SplitAsymptotic(c) => Some(c.parameter_law_mut()),
+            AnyController::SplitRemark4(c) => Some(c.parameter_law_mut()),
+            _ => None,
+        }
+    }
+
+    /// The background half for this controller's split composite law (`None` for any other
+    /// law).
+    pub fn composite_background(&self) -> Option<CompositeBackground<T>> {
+        let law = self.split_composite()?;
+        CompositeBackground::new(law.config(), law.composite(), self.config()).ok()
+    }
+
+    /// For a single-threaded caller (a simulation, a test): hands a closed block, if any, to
+    /// `background` and applies its increment at once. Returns whether a block was processed.
+    /// Does nothing for any other law.
+    pub fn serve_background(&mut self, background: &mut CompositeBackground<T>) -> Result<bool, StepError> {
+        let Some(law) = self.split_composite_mut() else {
+            return Ok(false);
+        };
+        let Some(block) = law.take_block() else {
+            return Ok(false);
+        };
+        let increment: EstimateIncrement<T> = background.process(&block)?;
+        law.apply_increment(&increment)?;
+        Ok(true)
     }
 
     /// The prediction part of φ̂̇ at a continuous-time filter state

@@ -104,6 +104,12 @@ impl<T: Real, L: ParameterLaw<T>, N: NullSpace<T>> Controller<T, L, N> {
         &self.parameters
     }
 
+    /// The parameter law, to change (for the laws' own typed methods, e.g. the split composite
+    /// law's block hand-over).
+    pub(crate) fn parameter_law_mut(&mut self) -> &mut L {
+        &mut self.parameters
+    }
+
     /// The null-space law and its sub-task.
     pub fn null_space(&self) -> &N {
         &self.null_space

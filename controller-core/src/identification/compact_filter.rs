@@ -157,7 +157,7 @@ impl<T: Real> CompactRegressor<T> {
 
 /// The fifteen input signals (w₁..w₃, A..F, k₁..k₃, G₁..G₃) at (θ, θ̇).
 #[inline(always)]
-fn inputs<T: Real>(trig: &JointTrig<T>, w: &Vector3<T>, g: T) -> [T; SIGNALS] {
+pub(crate) fn inputs<T: Real>(trig: &JointTrig<T>, w: &Vector3<T>, g: T) -> [T; SIGNALS] {
     let (w1, w2, w3) = (w.x, w.y, w.z);
     let w12 = w1 + w2;
     let w123 = w12 + w3;

@@ -8,6 +8,7 @@
 //! | W(s) = λ/(s+λ), discretised for held and for sampled inputs | [`low_pass`] |
 //! | W[τ] = Y_f φ, updated once per tick (Slotine & Li's filtered regressor) | [`filtered_regressor`] |
 //! | the same in the fifteen scalars it is made of, what composite adaptation runs per tick | [`compact_filter`] |
+//! | the same from block averages, once per block of servo ticks (split composite adaptation) | [`block_filter`] |
 //! | recursive least squares with bounded-gain forgetting, 12×12 | [`recursive_least_squares`] |
 //! | numerical rank and condition number of the stacked regressor | [`conditioning`] |
 //! | the prediction-error term of composite adaptation, and its Lyapunov argument | [`composite`] |
@@ -29,6 +30,7 @@
 //! with Y_q φ = −Cᵀθ̇ + G + F_dθ̇. Both Y_p and Y_q are linear in φ and need only θ and θ̇.
 //! −Cᵀθ̇ = −½∂(θ̇ᵀMθ̇)/∂θ does not depend on which factorisation C is used (any two differ
 //! by a skew matrix that annihilates θ̇).
+pub mod block_filter;
 pub mod compact_filter;
 pub mod composite;
 pub mod conditioning;

@@ -2,6 +2,7 @@
 //! `controller_core::plant` with infallible signatures.
 #![allow(dead_code)]
 
+use controller_core::identification::excitation::FourierTrajectory;
 use controller_core::plant::{rk4_step, Plant};
 use controller_core::*;
 use core::convert::Infallible;
@@ -98,3 +99,29 @@ pub fn split(state: &SVector<f64, 6>) -> (Vector3<f64>, Vector3<f64>) {
         Vector3::new(state[3], state[4], state[5]),
     )
 }
+
+/// The exciting trajectory `host-sim excite --seed 1` designed (host-sim/scenarios/excite.toml).
+pub fn exciting() -> FourierTrajectory<f64> {
+    FourierTrajectory {
+        center: [0.5436686560987373, 0.5021674670756061],
+        base_frequency: 0.6283185307179586,
+        sine: [
+            [0.00018913804572257245, -0.2564715331309502],
+            [0.07917232791729148, 0.045642906240026815],
+            [-0.02358583791185169, 0.08687357159634981],
+            [0.04178909022736494, 0.001170662253668087],
+            [-0.00025480622755824064, 0.03468010809929007],
+        ],
+        cosine: [
+            [0.01522273069092676, 0.21823428598129632],
+            [-0.11971098573159596, 0.10186475392794984],
+            [0.0423805639019343, -0.09336507304597737],
+            [-0.03480122622433554, 0.07188066916462785],
+            [-0.10378341342493619, -0.04270046528470878],
+        ],
+        ramp_rate: 1.0,
+    }
+}
+
+/// The state on the exciting trajectory's start that has no task error: θ(0) of excite.toml.
+pub const EXCITE_START: [f64; 3] = [0.1, 0.5, 1.5];

@@ -31,8 +31,8 @@ use controller_core::model::trig::JointTrig;
 use controller_core::scalar::{SIN_COS_F32_MAX_ERROR, SIN_COS_F32_RANGE};
 use controller_core::supervision::{MomentumObserver, Reactions, Supervisor};
 use controller_core::{
-    AdaptationConfig, Adaptive, Composite, CompositeConfig, Controller, ControllerConfig, DesiredSample,
-    ParameterLaw, ParameterVector, StepError, StepOutput,
+    AdaptationConfig, Adaptive, Composite, CompositeBackground, CompositeConfig, Controller,
+    ControllerConfig, DesiredSample, ParameterLaw, ParameterVector, SplitComposite, StepError, StepOutput,
 };
 use core::ffi::c_void;
 use core::hint::black_box;
@@ -144,6 +144,15 @@ struct Identification {
     composite_ls: Controller<f32, Composite<f32>, PaperSubTask<f32>>,
     /// The same one tick later: its next tick a prediction tick (the measurement update of P, φ̂).
     composite_ls_update: Controller<f32, Composite<f32>, PaperSubTask<f32>>,
+    /// Split composite adaptation (least-squares gain, N = `BENCH_SPLIT_TICKS`), one block
+    /// served: its next tick inside a block (the sums only).
+    split: Controller<f32, SplitComposite<f32>, PaperSubTask<f32>>,
+    /// The same N − 1 ticks later: its next tick closes the block.
+    split_close: Controller<f32, SplitComposite<f32>, PaperSubTask<f32>>,
+    /// The same one tick later, its closed block waiting for the background.
+    split_waiting: Controller<f32, SplitComposite<f32>, PaperSubTask<f32>>,
+    /// The background with one block processed (its filter settled).
+    background: CompositeBackground<f32>,
     /// The torque held over the last period, N·m.
     held: Vector3<f32>,
 }
@@ -152,6 +161,13 @@ struct Identification {
 /// tick and the measured step computes the prediction term. The work per tick does not depend
 /// on λ (straight-line code; only `settled()` branches), so the count is that of λ = 2 rad/s.
 const BENCH_COMPOSITE_BANDWIDTH: f32 = 70_000.0;
+
+/// N of the measured split composite law: the committed scenarios' (1 kHz at 10 kHz).
+const BENCH_SPLIT_TICKS: u32 = 10;
+
+/// λ of the measured split law: λ·N·T = 8 > 7, its block filter settled after one block (the
+/// same straight-line work as at λ = 5 rad/s, as for `BENCH_COMPOSITE_BANDWIDTH`).
+const BENCH_SPLIT_BANDWIDTH: f32 = 8_000.0;
 
 impl Identification {
     fn new(config: &ControllerConfig<f32>) -> Option<Self> {
@@ -174,6 +190,7 @@ impl Identification {
                 filter_bandwidth: BENCH_COMPOSITE_BANDWIDTH,
                 prediction_weight: 0.1,
                 least_squares_gain: None,
+                background_ticks: None,
             },
         );
         law.set_parameters(adaptive_estimate()).ok()?;
@@ -197,6 +214,34 @@ impl Identification {
             composite.step(&theta, &theta_dot, &desired).ok()?;
             composite_ls.step(&theta, &theta_dot, &desired).ok()?;
         }
+        let split_config = CompositeConfig {
+            filter_bandwidth: BENCH_SPLIT_BANDWIDTH,
+            background_ticks: Some(BENCH_SPLIT_TICKS),
+            ..CompositeConfig::least_squares()
+        };
+        let mut split_law = SplitComposite::new(AdaptationConfig::composite_prior(), split_config);
+        split_law.set_parameters(adaptive_estimate()).ok()?;
+        let mut background =
+            CompositeBackground::new(&AdaptationConfig::composite_prior(), &split_config, config).ok()?;
+        let mut split = Controller::new(*config, split_law, paper_subtask()).ok()?;
+        // One block (its N-th tick closes it), served.
+        for _ in 0..BENCH_SPLIT_TICKS {
+            split.step(&theta, &theta_dot, &desired).ok()?;
+        }
+        let block = split.take_composite_block()?;
+        let increment = background.process(&block).ok()?;
+        split.apply_composite_increment(&increment).ok()?;
+        let mut split_close = split.clone();
+        for _ in 1..BENCH_SPLIT_TICKS {
+            split_close.step(&theta, &theta_dot, &desired).ok()?;
+        }
+        // Its next tick is the N-th.
+        let mut split_waiting = split_close.clone();
+        split_waiting.step(&theta, &theta_dot, &desired).ok()?;
+        let split_ticks = split.parameter_law().ticks_in_block() == 0
+            && split_close.parameter_law().ticks_in_block() == BENCH_SPLIT_TICKS - 1
+            && split_waiting.parameter_law().block_waiting()
+            && background.filter().settled();
         let mut composite_predict = composite.clone();
         composite_predict.step(&theta, &theta_dot, &desired).ok()?;
         let mut composite_ls_update = composite_ls.clone();
@@ -206,7 +251,7 @@ impl Identification {
         let settled = composite.parameter_law().filter().settled();
         let ls_ticks = composite_ls.parameter_law().filter().is_filter_tick()
             && !composite_ls_update.parameter_law().filter().is_filter_tick();
-        (settled && filter_tick && predict_tick && ls_ticks).then_some(Self {
+        (settled && filter_tick && predict_tick && ls_ticks && split_ticks).then_some(Self {
             filter,
             compact,
             rls,
@@ -214,6 +259,10 @@ impl Identification {
             composite_predict,
             composite_ls,
             composite_ls_update,
+            split,
+            split_close,
+            split_waiting,
+            background,
             held,
         })
     }
@@ -405,6 +454,36 @@ id_bench_fn!(
     }
 );
 
+id_bench_fn!(
+    /// One `Controller::step` with split composite adaptation inside a block: the servo tick
+    /// sums the fifteen filter signals, τ and Yᵀr.
+    bench_composite_split_step, |c| {
+        c.composite_out = c.identification.split.step(&c.theta, &c.theta_dot, &c.desired);
+    }
+);
+
+id_bench_fn!(
+    /// The same on the tick that closes a block (the block handed over, the next one opened).
+    bench_composite_split_close_step, |c| {
+        c.composite_out = c.identification.split_close.step(&c.theta, &c.theta_dot, &c.desired);
+    }
+);
+
+id_bench_fn!(
+    /// The background's job per block: take the closed block, process it (block filter,
+    /// φ̂ += T_s P ΣYᵀr, the least-squares measurement update), apply the increment.
+    bench_composite_background, |c| {
+        let i = &mut c.identification;
+        c.ok = match i.split_waiting.take_composite_block() {
+            Some(block) => match i.background.process(&block) {
+                Ok(increment) => i.split_waiting.apply_composite_increment(&increment).is_ok(),
+                Err(_) => false,
+            },
+            None => false,
+        };
+    }
+);
+
 bench_fn!(
     /// One whole servo-loop iteration of firmware-example (`ServoLoop::tick_timed`), without
     /// the supervisor. The loop writes its report in place (a telemetry task reads it by
@@ -547,7 +626,7 @@ const BENCHES: [(&str, Bench); 12] = [
 ];
 
 /// The identification benches (their context is [`IdCtx`]).
-const ID_BENCHES: [(&str, Bench); 7] = [
+const ID_BENCHES: [(&str, Bench); 10] = [
     ("filtered_regressor", bench_filtered_regressor),
     ("compact_filter", bench_compact_filter),
     ("rls_update", bench_rls_update),
@@ -555,6 +634,9 @@ const ID_BENCHES: [(&str, Bench); 7] = [
     ("composite_predict_step", bench_composite_predict_step),
     ("composite_ls_step", bench_composite_ls_step),
     ("composite_ls_update_step", bench_composite_ls_update_step),
+    ("composite_split_step", bench_composite_split_step),
+    ("composite_split_close_step", bench_composite_split_close_step),
+    ("composite_background", bench_composite_background),
 ];
 
 /// Puts the inputs of state `i` into `c` and restores the warmed-up filters and controller.
@@ -813,6 +895,14 @@ fn run() -> Result<(), &'static str> {
     hprintln!(
         "ram composite_controller {}",
         core::mem::size_of::<Controller<f32, Composite<f32>, PaperSubTask<f32>>>()
+    );
+    hprintln!(
+        "ram split_controller {}",
+        core::mem::size_of::<Controller<f32, SplitComposite<f32>, PaperSubTask<f32>>>()
+    );
+    hprintln!(
+        "ram composite_background {}",
+        core::mem::size_of::<CompositeBackground<f32>>()
     );
     hprintln!("end");
     Ok(())

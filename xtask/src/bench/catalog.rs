@@ -47,7 +47,7 @@ const fn f(key: &'static str, symbol: &'static str, what: &'static str) -> Funct
 }
 
 /// Every key must be in the JSON.
-pub const FUNCTIONS: [Function; 40] = [
+pub const FUNCTIONS: [Function; 45] = [
     f(
         "joint_trig",
         "bench_joint_trig",
@@ -149,6 +149,23 @@ pub const FUNCTIONS: [Function; 40] = [
          (three rank-one updates, bounded-gain forgetting)",
     ),
     f(
+        "composite_split_step",
+        "bench_composite_split_step",
+        "adaptive `Controller::step` with split composite adaptation (least-squares gain, update in a \
+         background task every N = 10 ticks), inside a block: the sums of the fifteen filter signals, τ and Yᵀr",
+    ),
+    f(
+        "composite_split_close_step",
+        "bench_composite_split_close_step",
+        "`composite_split_step` on the tick that closes a block (handed over, the next one opened)",
+    ),
+    f(
+        "composite_background",
+        "bench_composite_background",
+        "the background task's job per block of `composite_split_step`: take the block, process it (block \
+         filter, φ̂ += T_s P ΣYᵀr, the least-squares measurement update), apply the increment",
+    ),
+    f(
         "servo_loop_iteration",
         "bench_servo_loop_iteration",
         "firmware-example's whole servo-loop iteration (`ServoLoop::tick_timed`: 3 AS5047P reads, \
@@ -199,6 +216,16 @@ pub const FUNCTIONS: [Function; 40] = [
         "composite_ls_update_step_damped",
         "bench_composite_ls_update_step",
         "`composite_ls_update_step` in the damping zone",
+    ),
+    f(
+        "composite_split_step_damped",
+        "bench_composite_split_step",
+        "`composite_split_step` in the damping zone",
+    ),
+    f(
+        "composite_split_close_step_damped",
+        "bench_composite_split_close_step",
+        "`composite_split_close_step` in the damping zone",
     ),
     f(
         "servo_loop_iteration_damped",
@@ -258,7 +285,7 @@ pub const FUNCTIONS: [Function; 40] = [
 ];
 
 /// The step functions that must reach neither f64 soft-float code nor a panic.
-pub const STEP_KEYS: [&str; 8] = [
+pub const STEP_KEYS: [&str; 11] = [
     "emk_step",
     "emk_step_no_subtask",
     "adaptive_step",
@@ -267,6 +294,9 @@ pub const STEP_KEYS: [&str; 8] = [
     "composite_predict_step",
     "composite_ls_step",
     "composite_ls_update_step",
+    "composite_split_step",
+    "composite_split_close_step",
+    "composite_background",
 ];
 
 /// The supervision functions , in report order; the hidden-cost checks apply to
