@@ -483,11 +483,15 @@ fn composite_estimate_converges_on_exciting_motion_where_the_plain_one_does_not(
 // ---- Composite adaptation with the least-squares gain -------------------------------------
 
 /// The least-squares gain's settings of the committed scenarios (`composite-set2`,
-/// `excite-composite`).
+/// `excite-composite`) in the per-tick form (`Composite`: these tests are about it; the
+/// scenarios' split form is `tests/split_composite.rs`'s).
 fn least_squares_model<T: controller_core::scalar::Real>() -> ModelKnowledge<T> {
     ModelKnowledge::Composite {
         adaptation: AdaptationConfig::composite_prior(),
-        prediction: CompositeConfig::least_squares(),
+        prediction: CompositeConfig {
+            background_ticks: None,
+            ..CompositeConfig::least_squares()
+        },
     }
 }
 

@@ -492,6 +492,7 @@ fn run_sampled(
     mut monitor: Option<Monitor>,
 ) -> RunResult {
     let rate_hz = 1.0 / ts;
+    let mut background = controller.composite_background();
     let mut plant = built.plant;
     let mut injector = Injector::new(scenario.faults.as_ref(), rate_hz);
     let mut measured = theta0;
@@ -550,9 +551,16 @@ fn run_sampled(
                 Ok(Some(torque))
             } else {
                 steps += 1;
+                // Split composite adaptation: the background's block, if one closed, served
+                // before the next tick (as a background task that keeps up would).
                 controller
                     .step_at(&mt, &mdt, t_k, &built.trajectory)
-                    .map(|out| Some(out.torque))
+                    .and_then(|out| {
+                        if let Some(b) = background.as_mut() {
+                            controller.serve_background(b)?;
+                        }
+                        Ok(Some(out.torque))
+                    })
             };
             match result {
                 Ok(None) => {}

@@ -384,7 +384,9 @@ pub struct LeastSquaresGain<T> {
 
 impl<T: Real> CompositeConfig<T> {
     /// The least-squares gain as host-sim's composite scenarios run it (with
-    /// [`AdaptationConfig::composite_prior`]): λ = 5 rad/s, κ = 1, memory 2 s, tr_max 10⁴.
+    /// [`AdaptationConfig::composite_prior`]): λ = 5 rad/s, κ = 1, memory 2 s, tr_max 10⁴, the
+    /// update split off to a background task once per 10 servo ticks (1 kHz at 10 kHz; set
+    /// `background_ticks = None` for the per-tick [`Composite`]).
     /// λ is faster than identification's 2 rad/s because the prediction error is weighed
     /// against a tracking error that moves at the motion's own rates (host-sim/COMPOSITE.md
     /// and the README's "Composite adaptation" give the sweep behind the choice).
@@ -396,7 +398,7 @@ impl<T: Real> CompositeConfig<T> {
                 memory: T::lit(2.0),
                 max_trace: T::lit(1e4),
             }),
-            background_ticks: None,
+            background_ticks: Some(10),
         }
     }
 

@@ -199,6 +199,7 @@ impl Identification {
             AdaptationConfig::composite_prior(),
             CompositeConfig {
                 filter_bandwidth: BENCH_COMPOSITE_BANDWIDTH,
+                background_ticks: None,
                 ..CompositeConfig::least_squares()
             },
         );

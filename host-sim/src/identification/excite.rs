@@ -437,8 +437,8 @@ pub fn scenario(
 }
 
 /// The composite law of the committed scenarios: the least-squares gain
-/// ([`CompositeConfig::least_squares`]) from P(0) = [`AdaptationConfig::composite_prior`],
-/// φ̂(0) = 0.
+/// ([`CompositeConfig::least_squares`], split: the update in a background task) from
+/// P(0) = [`AdaptationConfig::composite_prior`], φ̂(0) = 0.
 pub fn composite_model() -> ModelKnowledge<f64> {
     ModelKnowledge::Composite {
         adaptation: AdaptationConfig::composite_prior(),
@@ -451,8 +451,9 @@ pub fn composite_scenario(base: &Scenario) -> Scenario {
     let mut s = base.clone();
     s.name = format!("{}-composite", base.name);
     s.description = format!(
-        "{}, adaptive with composite adaptation (least-squares gain)",
-        base.description
+        "{}, adaptive with composite adaptation (least-squares gain, its update in a background task once per {} ticks)",
+        base.description,
+        CompositeConfig::<f64>::least_squares().background_ticks.unwrap_or(1)
     );
     s.controller.model = composite_model();
     s
