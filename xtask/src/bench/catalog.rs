@@ -332,28 +332,60 @@ pub const SUPERVISION_GOAL: SupervisionGoal = SupervisionGoal {
 
 /// The composite goal (M4F): the composite adaptive step (the worse of its two kinds of tick) at
 /// most this many times the plain adaptive step, at the same states (`_damped` against
-/// `_damped`).
+/// `_damped`). Judged on the form the committed scenarios run (the split law: its servo tick);
+/// the per-tick forms are reported beside it.
 pub const COMPOSITE_GOAL: CompositeGoal = CompositeGoal {
-    plain: [
-        "adaptive_step",
-        "adaptive_step_damped",
-        "adaptive_step",
-        "adaptive_step_damped",
-    ],
-    composite: [
-        ["composite_step", "composite_predict_step"],
-        ["composite_step_damped", "composite_predict_step_damped"],
-        ["composite_ls_step", "composite_ls_update_step"],
-        ["composite_ls_step_damped", "composite_ls_update_step_damped"],
+    forms: [
+        CompositeForm {
+            name: "gain Γ, in the servo tick",
+            plain: ["adaptive_step", "adaptive_step_damped"],
+            composite: [
+                ["composite_step", "composite_predict_step"],
+                ["composite_step_damped", "composite_predict_step_damped"],
+            ],
+            judged: false,
+        },
+        CompositeForm {
+            name: "least-squares gain, in the servo tick",
+            plain: ["adaptive_step", "adaptive_step_damped"],
+            composite: [
+                ["composite_ls_step", "composite_ls_update_step"],
+                ["composite_ls_step_damped", "composite_ls_update_step_damped"],
+            ],
+            judged: false,
+        },
+        CompositeForm {
+            name: "least-squares gain, split (committed scenarios): servo tick",
+            plain: ["adaptive_step", "adaptive_step_damped"],
+            composite: [
+                ["composite_split_step", "composite_split_close_step"],
+                ["composite_split_step_damped", "composite_split_close_step_damped"],
+            ],
+            judged: true,
+        },
     ],
     ratio: 1.3,
+    background: "composite_background",
+    background_ticks: 10,
 };
 
-/// The composite step's keys against the plain step's, and the allowed ratio.
+/// The composite step's forms against the plain step, the allowed ratio, and the split law's
+/// background job (reported per servo tick on average).
 pub struct CompositeGoal {
-    pub plain: [&'static str; 4],
-    pub composite: [[&'static str; 2]; 4],
+    pub forms: [CompositeForm; 3],
     pub ratio: f64,
+    pub background: &'static str,
+    /// N of the measured split law (the firmware's `BENCH_SPLIT_TICKS`).
+    pub background_ticks: u64,
+}
+
+/// One form of the composite law: its two kinds of tick at the regular and the damped state.
+pub struct CompositeForm {
+    pub name: &'static str,
+    pub plain: [&'static str; 2],
+    pub composite: [[&'static str; 2]; 2],
+    /// Whether the goal is judged on this form.
+    pub judged: bool,
 }
 
 /// An instruction and state goal (M4F).

@@ -240,15 +240,21 @@ pub struct Supervision {
 }
 
 /// The composite goal as measured: composite step / plain adaptive step, at the regular states
-/// and in the damping zone.
+/// and in the damping zone, per form.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CompositeGoalRow {
-    /// (plain key, its M4F maximum, composite key that is worse, its maximum, ratio as text).
-    pub rows: Vec<(String, u64, String, u64, String)>,
+    /// (form, plain key, its M4F maximum, composite key that is worse, its maximum, ratio as
+    /// text, judged).
+    pub rows: Vec<(String, String, u64, String, u64, String, bool)>,
     pub goal_ratio: f64,
-    /// `size_of` of the composite and of the plain adaptive controller (f32, sub-task θ₂).
+    /// `size_of` of the composite, the split servo half, the background and the plain adaptive
+    /// controller (f32, sub-task θ₂).
     pub composite_bytes: Option<u64>,
+    pub split_bytes: Option<u64>,
+    pub background_bytes: Option<u64>,
     pub plain_bytes: Option<u64>,
+    /// The background job per block (M4F maximum), N, and the job per servo tick on average.
+    pub background: Option<(u64, u64, u64)>,
     pub met: bool,
 }
 
@@ -518,34 +524,42 @@ fn composite(first: Option<&Run>) -> CompositeGoalRow {
     let g = &COMPOSITE_GOAL;
     let max = |k: &str| first.and_then(|r| r.max(k)).map(|m| m.0);
     let rows: Vec<_> = g
-        .plain
+        .forms
         .iter()
-        .zip(&g.composite)
-        .filter_map(|(plain, keys)| {
+        .flat_map(|form| form.plain.iter().zip(&form.composite).map(move |p| (form, p)))
+        .filter_map(|(form, (plain, keys))| {
             let p = max(plain)?;
             let (key, c) = keys
                 .iter()
                 .filter_map(|k| Some((*k, max(k)?)))
                 .max_by_key(|(_, c)| *c)?;
             Some((
+                form.name.to_string(),
                 plain.to_string(),
                 p,
                 key.to_string(),
                 c,
                 format!("{:.2}", c as f64 / p as f64),
+                form.judged,
             ))
         })
         .collect();
-    let met = rows.len() == g.plain.len()
-        && rows
+    let judged = g.forms.iter().filter(|f| f.judged).count() * 2;
+    let judged_rows: Vec<_> = rows.iter().filter(|r| r.6).collect();
+    let met = judged_rows.len() == judged
+        && judged_rows
             .iter()
-            .all(|(_, p, _, c, _)| (*c as f64) <= g.ratio * *p as f64);
+            .all(|(_, _, p, _, c, _, _)| (*c as f64) <= g.ratio * *p as f64);
     let ram = |k: &str| first.and_then(|r| r.ram.get(k).copied());
+    let n = g.background_ticks;
     CompositeGoalRow {
         rows,
         goal_ratio: g.ratio,
         composite_bytes: ram("composite_controller"),
+        split_bytes: ram("split_controller"),
+        background_bytes: ram("composite_background"),
         plain_bytes: ram("controller"),
+        background: max(g.background).map(|b| (b, n, b.div_ceil(n))),
         met,
     }
 }
