@@ -13,8 +13,9 @@ use controller_core::model::trig::JointTrig;
 use controller_core::stability::{check_sampled_data, ActuationDelay, JointRange, SampledDataReport};
 use controller_core::supervision::{Event, EventKind, ReactionInput, SensorFault, Supervisor, TickInput};
 use controller_core::{
-    ConfigError, Controller, ControllerConfig, DesiredSample, DynamicParameters, Flags, Joint, NullSpace,
-    ParameterLaw, ParameterVector, StepOutput, Trajectory, TrajectoryClock,
+    CompositeBlock, ConfigError, Controller, ControllerConfig, DesiredSample, DynamicParameters,
+    EstimateIncrement, Flags, Joint, NullSpace, ParameterLaw, ParameterVector, SplitComposite, StepError,
+    StepOutput, Trajectory, TrajectoryClock,
 };
 use nalgebra::{Vector2, Vector3};
 
@@ -883,5 +884,24 @@ impl<E: Encoders, M: Motors, L: ParameterLaw<f32>, N: NullSpace<f32>, R: Traject
             commands,
         };
         Ok(&self.report)
+    }
+}
+
+/// The split composite law's hand-over, for the background task that owns its
+/// `CompositeBackground` (PORTING.md §8, step 7).
+impl<E: Encoders, M: Motors, N: NullSpace<f32>, R: Trajectory<f32>>
+    ServoLoop<E, M, SplitComposite<f32>, N, R>
+{
+    /// The closed block, if one waits ([`Controller::take_composite_block`]).
+    pub fn take_composite_block(&mut self) -> Option<CompositeBlock<f32>> {
+        self.controller.take_composite_block()
+    }
+
+    /// The background's answer ([`Controller::apply_composite_increment`]).
+    pub fn apply_composite_increment(
+        &mut self,
+        increment: &EstimateIncrement<f32>,
+    ) -> Result<bool, StepError> {
+        self.controller.apply_composite_increment(increment)
     }
 }
