@@ -17,6 +17,10 @@ pub fn run_all() -> Result<(), String> {
         "-D",
         "warnings",
     ]))?;
+    // The API docs build without a warning (a broken link, or a W[τ] read as one, fails).
+    sh(cargo()
+        .args(["doc", "--workspace", "--no-deps"])
+        .env("RUSTDOCFLAGS", "-D warnings"))?;
     // The core must build for the MCU in release, with and without defmt.
     for features in [&[][..], &["--features", "defmt"][..]] {
         let mut build = cargo();

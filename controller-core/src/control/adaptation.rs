@@ -358,7 +358,7 @@ pub struct CompositeConfig<T> {
     /// κ ≥ 0, rad/(N·m·s): how much the prediction error counts against the tracking error.
     pub prediction_weight: T,
     /// `None`: the gain is Γ. `Some`: the gain of recursive least squares (Slotine & Li),
-    /// φ̂̇ = P(Yᵀr − κY_fᵀ(Y_fφ̂ − W[τ])) with d(P⁻¹)/dt = −μP⁻¹ + κY_fᵀY_f from P(0) = Γ —
+    /// φ̂̇ = P(Yᵀr − κY_fᵀ(Y_fφ̂ − W\[τ\])) with d(P⁻¹)/dt = −μP⁻¹ + κY_fᵀY_f from P(0) = Γ —
     /// a gain that follows the excitation, so ill-conditioned directions converge as fast as
     /// well-conditioned ones (README "Composite adaptation").
     #[cfg_attr(feature = "serde", serde(default))]
@@ -447,10 +447,10 @@ impl<T: Real> CompositeConfig<T> {
 /// Composite adaptation: the update (35) driven by the prediction error of the filtered
 /// model as well as by the tracking error,
 ///
-/// φ̂̇ = Γ(Yᵀr − κ Y_fᵀ(Y_f φ̂ − W[τ])),
+/// φ̂̇ = Γ(Yᵀr − κ Y_fᵀ(Y_f φ̂ − W\[τ\])),
 ///
-/// with Y_f, W[τ] the filtered regressor and torque of [`crate::identification`]. It keeps the
-/// paper's Lyapunov argument: with V₂ = V₁ + ½φ̃ᵀΓ⁻¹φ̃ and the filter identity W[τ] = Y_f φ,
+/// with Y_f, W\[τ\] the filtered regressor and torque of [`crate::identification`]. It keeps the
+/// paper's Lyapunov argument: with V₂ = V₁ + ½φ̃ᵀΓ⁻¹φ̃ and the filter identity W\[τ\] = Y_f φ,
 /// V̇₂ = −eᵀαe − rᵀK_r r − k_s y_s² − κ‖Y_f φ̃‖² ≤ 0 (the steps:
 /// [`crate::identification::composite`]). Unlike the plain law it drives φ̃ → 0 whenever Y_f
 /// is exciting, whether or not the tracking error carries the information.
@@ -513,7 +513,7 @@ impl<T: Real> Composite<T> {
         &self.covariance
     }
 
-    /// The prediction part of φ̂̇, −Γκ Y_fᵀ(Y_f φ̂ − W[τ]) (−Pκ Y_fᵀ(…) with the least-squares
+    /// The prediction part of φ̂̇, −Γκ Y_fᵀ(Y_f φ̂ − W\[τ\]) (−Pκ Y_fᵀ(…) with the least-squares
     /// gain, at the current P), at the continuous-time filter state
     /// (for a simulation that integrates the filter with the plant; add it to
     /// [`ParameterLaw::rate`]).
@@ -547,8 +547,8 @@ impl<T: Real> Composite<T> {
 
 impl<T: Real> Composite<T> {
     /// The update with the least-squares gain: φ̂ₖ₊₁ = φ̂ₖ + T_s Pₖ Yₖᵀrₖ every tick, and on a
-    /// prediction tick of a settled filter the measurement update of (P, φ̂) by Y_f, W[τ] of
-    /// the filter tick before it — the exact discrete form of −κPY_fᵀ(Y_fφ̂ − W[τ]) and of
+    /// prediction tick of a settled filter the measurement update of (P, φ̂) by Y_f, W\[τ\] of
+    /// the filter tick before it — the exact discrete form of −κPY_fᵀ(Y_fφ̂ − W\[τ\]) and of
     /// d(P⁻¹)/dt = −μP⁻¹ + κY_fᵀY_f over the two ticks it stands for (each row weighted
     /// 1/σ² = 2T_sκ), after P ← P/μ (bounded-gain forgetting).
     #[inline(always)]
@@ -689,7 +689,7 @@ impl<T: Real> ParameterLaw<T> for Composite<T> {
         self.gain_times(&regressor.transpose_times(filtered_error))
     }
 
-    /// φ̂ₖ₊₁ = φ̂ₖ + T_s Γ(Yₖᵀrₖ − κY_fₖᵀ(Y_fₖφ̂ₖ − W[τ]ₖ)) (forward Euler as for the plain
+    /// φ̂ₖ₊₁ = φ̂ₖ + T_s Γ(Yₖᵀrₖ − κY_fₖᵀ(Y_fₖφ̂ₖ − W\[τ\]ₖ)) (forward Euler as for the plain
     /// law, then the same projection), and the filter advanced by this tick's θ, θ̇ and τ. With
     /// anti-windup on and τ clipped φ̂ is held, but the filter still runs (its identity is
     /// about the clipped torque the arm received).

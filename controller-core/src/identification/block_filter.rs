@@ -1,17 +1,17 @@
-//! The filtered regressor at a background task's rate: W[τ] = Y_f φ from block averages of
+//! The filtered regressor at a background task's rate: W\[τ\] = Y_f φ from block averages of
 //! the servo ticks, for composite adaptation split between the servo tick and a slower task
 //! ([`crate::control::split_composite`]).
 //!
 //! # Why block averages keep the identity
 //!
 //! The identity of [`super::filtered_regressor`] holds for W(s) = λ/(s+λ) because sW = λ(1 − W).
-//! Put the moving average B[x](t) = (1/h)∫_{t−h}^{t} x over one block of h = N·T in front of W
-//! on both sides. B is linear and commutes with d/dt, so W[B[ṗ]] = λ(B[p] − W[B[p]]) and
+//! Put the moving average B\[x\](t) = (1/h)∫_{t−h}^{t} x over one block of h = N·T in front of W
+//! on both sides. B is linear and commutes with d/dt, so W\[B\[ṗ\]\] = λ(B\[p\] − W\[B\[p\]\]) and
 //!
-//! W[B[τ]] = (λB[Y_p] − λW[B[Y_p]] + W[B[Y_q]]) φ:
+//! W\[B\[τ\]\] = (λB\[Y_p\] − λW\[B\[Y_p\]\] + W\[B\[Y_q\]\]) φ:
 //!
 //! the same fifteen signals and the same table as [`super::compact_filter`], with each signal x
-//! replaced by its block average B[x] and W run once per block. The servo tick only adds its
+//! replaced by its block average B\[x\] and W run once per block. The servo tick only adds its
 //! fifteen signals and its torque into sums; this filter takes the averages at the block's end.
 //!
 //! # The averages, to second order
@@ -22,9 +22,9 @@
 //! torque is held by the drive over each period, so its integral over that same span is exact:
 //! the torques of the block's ticks, with the last one and the one before the first counted
 //! half ([`crate::control::split_composite::CompositeBlock`]). Summing the torques of the same
-//! ticks instead would shift the two sides by half a period (an O(T) mismatch). B[x] and B[τ]
+//! ticks instead would shift the two sides by half a period (an O(T) mismatch). B\[x\] and B\[τ\]
 //! are smooth between block ends, so W takes them with the first-order hold of
-//! [`super::low_pass`] at period h: W[B[τ]] − Y_f φ stays at O(h²) (checked along the plant by
+//! [`super::low_pass`] at period h: W\[B\[τ\]\] − Y_f φ stays at O(h²) (checked along the plant by
 //! `tests/split_composite.rs`).
 
 use super::compact_filter::{CompactRegressor, CompactSample, SIGNALS};
@@ -33,7 +33,7 @@ use crate::error::ConfigError;
 use crate::scalar::Real;
 use nalgebra::Vector3;
 
-/// W[B[·]] of the fifteen signals and the torque, one step per block (see the module).
+/// W\[B\[·\]\] of the fifteen signals and the torque, one step per block (see the module).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BlockFilter<T> {
     /// λ, rad/s.
@@ -46,7 +46,7 @@ pub struct BlockFilter<T> {
     next: T,
     /// 1 − c: v of a filter at rest with a constant input u is (1 − c)u.
     rest: T,
-    /// v of the fifteen signals (W[x] = v + c x).
+    /// v of the fifteen signals (W\[x\] = v + c x).
     signals: [T; SIGNALS],
     /// v of the torque.
     torque: Vector3<T>,
@@ -73,9 +73,9 @@ impl<T: Real> BlockFilter<T> {
         })
     }
 
-    /// One block: `signals` and `torque` are the block averages B[x] and B[τ] (N·m) at its end.
-    /// Returns Y_f and W[B[τ]] there. The first block after a start or [`Self::reset`] starts
-    /// the filter at rest (W[x] = x).
+    /// One block: `signals` and `torque` are the block averages B\[x\] and B\[τ\] (N·m) at its end.
+    /// Returns Y_f and W\[B\[τ\]\] there. The first block after a start or [`Self::reset`] starts
+    /// the filter at rest (W\[x\] = x).
     pub fn step(&mut self, signals: &[T; SIGNALS], torque: &Vector3<T>) -> CompactSample<T> {
         if self.blocks == 0 {
             self.signals = signals.map(|x| self.rest * x);

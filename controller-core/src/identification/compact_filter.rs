@@ -1,22 +1,22 @@
 //! The filtered regressor as composite adaptation runs it every tick: fifteen filtered
 //! scalars instead of a 3×12 matrix.
 //!
-//! Y_f = λY_p − λW[Y_p] + W[Y_q] (see [`super::filtered_regressor`]) has 23 structural
+//! Y_f = λY_p − λW\[Y_p\] + W\[Y_q\] (see [`super::filtered_regressor`]) has 23 structural
 //! nonzeros, but they are built from few signals, and W is linear. With w = θ̇ and
 //! A = c₂w₁, B = c₂w₂, C = c₂₃w₁, D = c₂₃(w₂+w₃), E = c₃(w₁+w₂), F = c₃w₃ (Y_p's entries,
 //! from M = B + Σ pₖcos(qₖ)Aₖ), k₁ = s₂w₁w₁₂, k₂ = s₂₃w₁w₁₂₃, k₃ = s₃w₁₂w₁₂₃ (−Cᵀθ̇) and
-//! G = g(c₁, c₁₂, c₁₂₃), writing Dx = λ(x − W[x]):
+//! G = g(c₁, c₁₂, c₁₂₃), writing Dx = λ(x − W\[x\]):
 //!
 //! | column | row 1 | row 2 | row 3 |
 //! |---|---|---|---|
 //! | β₁ | Dw₁ | 0 | 0 |
 //! | β₂ | Dw₂ | Dw₁ + Dw₂ | 0 |
 //! | β₃ | Dw₃ | Dw₃ | Dw₁ + Dw₂ + Dw₃ |
-//! | p₁ | 2DA + DB | DA + W[k₁] | 0 |
-//! | p₂ | 2DC + DD | DC + W[k₂] | DC + W[k₂] |
-//! | p₃ | 2DE + DF | 2DE + DF | DE + W[k₃] |
-//! | f_dᵢ | W[wᵢ] on the diagonal | | |
-//! | a₁, a₂, a₃ | W[G₁], W[G₂], W[G₃] | W[G₂], W[G₃] | W[G₃] |
+//! | p₁ | 2DA + DB | DA + W\[k₁\] | 0 |
+//! | p₂ | 2DC + DD | DC + W\[k₂\] | DC + W\[k₂\] |
+//! | p₃ | 2DE + DF | 2DE + DF | DE + W\[k₃\] |
+//! | f_dᵢ | W\[wᵢ\] on the diagonal | | |
+//! | a₁, a₂, a₃ | W\[G₁\], W\[G₂\], W\[G₃\] | W\[G₂\], W\[G₃\] | W\[G₃\] |
 //!
 //! So fifteen signals are filtered (w₁..w₃, A..F, k₁..k₃, G₁..G₃) and Y_f is fifteen numbers
 //! ([`CompactRegressor`]); Y_f φ̂ and Y_fᵀε share the repeated entries. The discretisation is
@@ -26,14 +26,14 @@
 //!
 //! # Two kinds of tick
 //!
-//! Filtering the signals and evaluating the prediction term −κY_fᵀ(Y_fφ̂ − W[τ]) each cost a
+//! Filtering the signals and evaluating the prediction term −κY_fᵀ(Y_fφ̂ − W\[τ\]) each cost a
 //! few hundred M4F instructions (the filter more: BENCHMARKS.md), and a servo budget is set by
 //! its worst tick. So they alternate: on a *filter tick*
-//! (even tick count) the signals take one step of period 2T and Y_f, W[τ] of that tick are
+//! (even tick count) the signals take one step of period 2T and Y_f, W\[τ\] of that tick are
 //! kept ([`CompactFilter::latest`]); on the *prediction tick* after it the term is evaluated on
-//! them with twice the weight (it acts for two periods). W[τ] moves every tick (the exact zero-
+//! them with twice the weight (it acts for two periods). W\[τ\] moves every tick (the exact zero-
 //! order hold of the torque held over each period). The first-order hold over 2T keeps
-//! W[τ] − Y_f φ at O((2T)²): at 10 kHz and λ = 2 rad/s far below sensor noise
+//! W\[τ\] − Y_f φ at O((2T)²): at 10 kHz and λ = 2 rad/s far below sensor noise
 //! (`tests/composite.rs` checks the filter against `FilteredRegressor` at period 2T, and the
 //! identity along the plant).
 
@@ -58,9 +58,9 @@ pub struct CompactRegressor<T> {
     pub coupling2: [T; 2],
     /// p₃: (rows 1 and 2, row 3).
     pub coupling3: [T; 2],
-    /// W[w₁], W[w₂], W[w₃]: the diagonal of the f_d columns.
+    /// W\[w₁\], W\[w₂\], W\[w₃\]: the diagonal of the f_d columns.
     pub friction: [T; 3],
-    /// W[G₁], W[G₂], W[G₃]: the a columns.
+    /// W\[G₁\], W\[G₂\], W\[G₃\]: the a columns.
     pub gravity: [T; 3],
 }
 
@@ -180,16 +180,16 @@ pub(crate) fn inputs<T: Real>(trig: &JointTrig<T>, w: &Vector3<T>, g: T) -> [T; 
     ]
 }
 
-/// Y_f and W[τ] at one filter tick.
+/// Y_f and W\[τ\] at one filter tick.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CompactSample<T> {
     /// Y_f.
     pub regressor: CompactRegressor<T>,
-    /// W[τ], N·m.
+    /// W\[τ\], N·m.
     pub torque: Vector3<T>,
 }
 
-/// W[τ] = Y_f φ per tick, in fifteen filtered signals (see the module).
+/// W\[τ\] = Y_f φ per tick, in fifteen filtered signals (see the module).
 ///
 /// A tick is [`Self::stage`] (or [`Self::prediction_term`], which stages) then
 /// [`Self::commit`]: staging writes the next state to spare buffers, committing makes it
@@ -209,9 +209,9 @@ pub struct CompactFilter<T> {
     next: T,
     /// 1 − c₂: v of a filter at rest with a constant input u is (1 − c₂)u.
     rest: T,
-    /// λ(1 − c₂): Dx = λ(x − W[x]) = λ(1 − c₂)x − λv.
+    /// λ(1 − c₂): Dx = λ(x − W\[x\]) = λ(1 − c₂)x − λv.
     rate_weight: T,
-    /// a = e^{−λT}: W[τ]'s decay per tick.
+    /// a = e^{−λT}: W\[τ\]'s decay per tick.
     torque_decay: T,
     /// 1 − a: the zero-order hold's weight.
     held: T,
@@ -219,11 +219,11 @@ pub struct CompactFilter<T> {
     signals_even: [T; SIGNALS],
     signals_odd: [T; SIGNALS],
     signal_flip: bool,
-    /// W[τ] at this tick, two buffers; `torque_flip` says which is current.
+    /// W\[τ\] at this tick, two buffers; `torque_flip` says which is current.
     torque_even: Vector3<T>,
     torque_odd: Vector3<T>,
     torque_flip: bool,
-    /// Y_f and W[τ] of the last filter tick.
+    /// Y_f and W\[τ\] of the last filter tick.
     latest: CompactSample<T>,
     samples: u32,
     settle_samples: u32,
@@ -300,8 +300,8 @@ impl<T: Real> CompactFilter<T> {
 
     /// Stages this tick from the sines and cosines of the measured θ, the measured θ̇, and the
     /// torque (N·m, after clipping) the drive holds from now to the next tick. On a filter
-    /// tick Y_f and W[τ] of this tick become [`Self::latest`]. The first tick starts the filter
-    /// at rest (W[x] = x, W[τ] = τ).
+    /// tick Y_f and W\[τ\] of this tick become [`Self::latest`]. The first tick starts the filter
+    /// at rest (W\[x\] = x, W\[τ\] = τ).
     #[inline(always)]
     pub fn stage(&mut self, trig: &JointTrig<T>, velocity: &Vector3<T>, held_torque: &Vector3<T>) {
         let (read, write) = if self.torque_flip {
@@ -396,7 +396,7 @@ impl<T: Real> CompactFilter<T> {
     }
 
     /// Stages this tick ([`Self::stage`]) and returns composite adaptation's prediction term:
-    /// on a prediction tick of a settled filter −2κ Y_fᵀ(Y_f φ̂ − W[τ]) on [`Self::latest`]
+    /// on a prediction tick of a settled filter −2κ Y_fᵀ(Y_f φ̂ − W\[τ\]) on [`Self::latest`]
     /// (`weight` = −κ; twice, for the two periods it stands for), zero otherwise. Not inlined:
     /// in a call of its own the filter does not compete for registers with the rest of the
     /// controller step (measured: fewer instructions per step than inlined).
@@ -419,12 +419,12 @@ impl<T: Real> CompactFilter<T> {
         y_f.transpose_times(&error)
     }
 
-    /// Y_f and W[τ] of the last staged filter tick.
+    /// Y_f and W\[τ\] of the last staged filter tick.
     pub fn latest(&self) -> &CompactSample<T> {
         &self.latest
     }
 
-    /// W[τ] now (at the tick about to be staged), N·m.
+    /// W\[τ\] now (at the tick about to be staged), N·m.
     pub fn filtered_torque(&self) -> &Vector3<T> {
         if self.torque_flip {
             &self.torque_odd

@@ -1,7 +1,7 @@
 //! Composite adaptation (Slotine & Li 1989): the update (35) driven by the prediction error
 //! of the filtered model as well as by the tracking error,
 //!
-//! φ̂̇ = Γ(Yᵀr − κ Y_fᵀ(Y_f φ̂ − W[τ])),
+//! φ̂̇ = Γ(Yᵀr − κ Y_fᵀ(Y_f φ̂ − W\[τ\])),
 //!
 //! of which this module provides the second term as one call, [`prediction_error_term`].
 //!
@@ -10,9 +10,9 @@
 //! With φ̃ = φ̂ − φ, the adaptive torque (34) closes the loop as
 //! M ṙ + C r = −K_r r − Jᵀe + y_s J_sᵀ − Y φ̃, so along it the V₁ of (27) has
 //! V̇₁ = −eᵀαe − rᵀK_r r − k_s y_s² − rᵀYφ̃ (the identity (32) plus the parameter term).
-//! Take V₂ = V₁ + ½φ̃ᵀΓ⁻¹φ̃. The filter identity W[τ] = Y_f φ (exact for consistent filter
+//! Take V₂ = V₁ + ½φ̃ᵀΓ⁻¹φ̃. The filter identity W\[τ\] = Y_f φ (exact for consistent filter
 //! states, and after start-up up to a term that decays as e^{−λt}) makes the prediction
-//! error Y_f φ̂ − W[τ] = Y_f φ̃, hence
+//! error Y_f φ̂ − W\[τ\] = Y_f φ̃, hence
 //!
 //! φ̃ᵀΓ⁻¹φ̂̇ = φ̃ᵀYᵀr − κ φ̃ᵀY_fᵀY_f φ̃ = rᵀYφ̃ − κ‖Y_f φ̃‖²
 //!
@@ -22,7 +22,7 @@
 //!
 //! So e, r, y_s and Y_f φ̃ are square integrable and φ̃ stays bounded, as for the plain law,
 //! and in addition φ̃ → 0 when Y_f is persistently exciting (the plain law needs Y itself to
-//! be exciting *and* the tracking error to carry the information). A residual δ = W[τ] − Y_fφ
+//! be exciting *and* the tracking error to carry the information). A residual δ = W\[τ\] − Y_fφ
 //! (start-up, noise) adds κφ̃ᵀY_fᵀδ ≤ ½κ‖Y_fφ̃‖² + ½κ‖δ‖², so V̇₂ ≤ … − ½κ‖Y_fφ̃‖² + ½κ‖δ‖²:
 //! an exponentially decaying δ leaves V₂ bounded.
 //!
@@ -38,7 +38,7 @@
 //! At tick k: `FilteredRegressor::update(θₖ, θ̇ₖ, τₖ₋₁)` with τₖ₋₁ the torque the drive held
 //! over the period that just ended, *after* clipping (the identity is about the torque the
 //! arm received) and [`super::filtered_regressor::TorqueInput::HeldOverLastPeriod`]; then
-//! φ̂ₖ₊₁ = φ̂ₖ + T_sΓ(Yₖᵀrₖ + `prediction_error_term`(Y_f, W[τ], φ̂ₖ, κ)), once
+//! φ̂ₖ₊₁ = φ̂ₖ + T_sΓ(Yₖᵀrₖ + `prediction_error_term`(Y_f, W\[τ\], φ̂ₖ, κ)), once
 //! `settled()` (or from a consistent start).
 
 use super::filtered_regressor::{FilterState, FilteredRegressor};
@@ -47,7 +47,7 @@ use crate::model::params::{ArmGeometry, ParameterVector};
 use crate::scalar::Real;
 use nalgebra::Vector3;
 
-/// −κ Y_fᵀ(Y_f φ̂ − W[τ]): what composite adaptation adds to Yᵀr in (35). κ ≥ 0 weighs
+/// −κ Y_fᵀ(Y_f φ̂ − W\[τ\]): what composite adaptation adds to Yᵀr in (35). κ ≥ 0 weighs
 /// prediction against tracking, in rad/(N·m·s) so that κY_fᵀε has the units of Yᵀr.
 #[inline(always)]
 pub fn prediction_error_term<T: Real>(
@@ -68,7 +68,7 @@ impl<T: Real> FilteredRegressor<T> {
 }
 
 impl<T: Real> FilterState<T> {
-    /// [`prediction_error_term`] at the continuous-time state (θ, θ̇, Z, W[τ]).
+    /// [`prediction_error_term`] at the continuous-time state (θ, θ̇, Z, W\[τ\]).
     pub fn composite_term(
         &self,
         geometry: &ArmGeometry<T>,

@@ -1,13 +1,13 @@
-//! The filtered regressor: W[τ] = Y_f φ with W(s) = λ/(s+λ), no θ̈ (see [`super`]).
+//! The filtered regressor: W\[τ\] = Y_f φ with W(s) = λ/(s+λ), no θ̈ (see [`super`]).
 //!
-//! Y_f = λY_p − λW[Y_p] + W[Y_q] = λY_p + Z with Z = W[Y_q − λY_p], so one 3×12 filter state
-//! and one 3-vector W[τ] are all the memory it needs. Per sample: Y_p, Y_q at the measured
+//! Y_f = λY_p − λW\[Y_p\] + W\[Y_q\] = λY_p + Z with Z = W\[Y_q − λY_p\], so one 3×12 filter state
+//! and one 3-vector W\[τ\] are all the memory it needs. Per sample: Y_p, Y_q at the measured
 //! (θ, θ̇), Z advanced by the first-order-hold discretisation (Y_p, Y_q are smooth in time),
-//! W[τ] by the zero-order hold when τ is the torque the drive held over the period (exact),
+//! W\[τ\] by the zero-order hold when τ is the torque the drive held over the period (exact),
 //! or also by the first-order hold when τ comes from a log sampled slower than it was applied.
-//! Both discretisations are exact for their input's shape, so W[τ] − Y_f φ is O(T²).
+//! Both discretisations are exact for their input's shape, so W\[τ\] − Y_f φ is O(T²).
 //!
-//! Started from W[τ] = τ and Z = Y_q − λY_p at the first sample, W[τ] − Y_f φ begins at
+//! Started from W\[τ\] = τ and Z = Y_q − λY_p at the first sample, W\[τ\] − Y_f φ begins at
 //! ṗ(0) (zero for an arm at rest) and decays as e^{−λt}; [`FilteredRegressor::settled`] says
 //! when seven time constants have passed.
 
@@ -32,17 +32,17 @@ pub enum TorqueInput {
     Sampled,
 }
 
-/// The state of the filter: Z = W[Y_q − λY_p] and W[τ].
+/// The state of the filter: Z = W\[Y_q − λY_p\] and W\[τ\].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FilterState<T: Real> {
-    /// Z = W[Y_q − λY_p], so that Y_f = λY_p + Z.
+    /// Z = W\[Y_q − λY_p\], so that Y_f = λY_p + Z.
     pub regressor_state: RegressorMatrix<T>,
-    /// W[τ], N·m.
+    /// W\[τ\], N·m.
     pub torque: Vector3<T>,
 }
 
 impl<T: Real> FilterState<T> {
-    /// The state that starts the filter at (θ, θ̇) with torque τ: Z = Y_q − λY_p, W[τ] = τ.
+    /// The state that starts the filter at (θ, θ̇) with torque τ: Z = Y_q − λY_p, W\[τ\] = τ.
     pub fn start(
         geometry: &ArmGeometry<T>,
         bandwidth: T,
@@ -57,7 +57,7 @@ impl<T: Real> FilterState<T> {
         }
     }
 
-    /// dZ/dt = λ(Y_q − λY_p − Z), dW[τ]/dt = λ(τ − W[τ]): the filter in continuous time, for
+    /// dZ/dt = λ(Y_q − λY_p − Z), dW\[τ\]/dt = λ(τ − W\[τ\]): the filter in continuous time, for
     /// a simulation that integrates it with the plant (and φ̂) in one ODE.
     pub fn rates(
         &self,
@@ -100,7 +100,7 @@ fn pieces<T: Real>(
     (momentum, m.remainder - momentum)
 }
 
-/// Y_f and W[τ], updated once per sample from measured θ, θ̇ and the applied τ.
+/// Y_f and W\[τ\], updated once per sample from measured θ, θ̇ and the applied τ.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FilteredRegressor<T: Real> {
     geometry: ArmGeometry<T>,
@@ -195,12 +195,12 @@ impl<T: Real> FilteredRegressor<T> {
         &self.regressor
     }
 
-    /// W[τ] at the last sample, N·m.
+    /// W\[τ\] at the last sample, N·m.
     pub fn filtered_torque(&self) -> &Vector3<T> {
         &self.state.torque
     }
 
-    /// ε = Y_f φ̂ − W[τ], N·m: the prediction error of the estimate φ̂ (= Y_f φ̃ on an exact
+    /// ε = Y_f φ̂ − W\[τ\], N·m: the prediction error of the estimate φ̂ (= Y_f φ̃ on an exact
     /// model, φ̃ = φ̂ − φ).
     pub fn prediction_error(&self, estimate: &ParameterVector<T>) -> Vector3<T> {
         self.regressor * estimate - self.state.torque

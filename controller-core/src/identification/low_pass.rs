@@ -9,7 +9,7 @@
 //!   hold): (1 − a − c) uₖ + c uₖ₊₁ with c = 1 − (1 − a)/(λT).
 //!
 //! The first is exact for a servo torque; the second has a local error of O(T³ ü), so the
-//! two sides of W[τ] = Y_f φ agree to O(T²) — where forward Euler on ż = λ(u − z) (or the
+//! two sides of W\[τ\] = Y_f φ agree to O(T²) — where forward Euler on ż = λ(u − z) (or the
 //! zero-order hold applied to a smooth signal) would leave an O(T) mismatch from the half
 //! period by which it delays a sampled signal. The coefficients are computed once, in
 //! double precision, so that 1 − a and c keep their digits in `f32` when λT ≪ 1.

@@ -1,4 +1,4 @@
-//! Recursive least squares on W[τ] = Y_f φ, 12×12, with bounded-gain forgetting.
+//! Recursive least squares on W\[τ\] = Y_f φ, 12×12, with bounded-gain forgetting.
 //!
 //! Plain exponential forgetting (P ← P/μ each update) winds the covariance up without bound
 //! once the motion stops exciting some direction: P grows as μ⁻ⁿ there, and the next
@@ -15,7 +15,7 @@
 //! The three rows of one sample are processed one after the other (three rank-one updates,
 //! no 3×3 inverse), each weighted by 1/σᵢ² (σᵢ² the variance of joint i's equation error).
 //! Work is fixed: about 1 000 multiply-adds per update, so on a servo MCU it runs at a lower
-//! rate than the tick — every N-th tick on the then-current Y_f and W[τ], which the
+//! rate than the tick — every N-th tick on the then-current Y_f and W\[τ\], which the
 //! low-pass leaves smooth enough to subsample; μ_min is per update, not per tick.
 
 use super::error::{IdentificationError, Signal};
@@ -44,7 +44,7 @@ pub struct RlsConfig<T: Real> {
 /// What one update did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RlsStep<T: Real> {
-    /// The a-priori prediction error W[τ] − Y_f φ̂ (before the update), N·m.
+    /// The a-priori prediction error W\[τ\] − Y_f φ̂ (before the update), N·m.
     pub prediction_error: Vector3<T>,
     /// The forgetting factor μ used.
     pub forgetting: T,
@@ -91,7 +91,7 @@ impl<T: Real> RecursiveLeastSquares<T> {
         })
     }
 
-    /// One update with the regressor Y_f and the measurement W[τ] of one sample. Refused,
+    /// One update with the regressor Y_f and the measurement W\[τ\] of one sample. Refused,
     /// with φ̂ and P unchanged, on non-finite input or if P would lose positive definiteness.
     pub fn update(
         &mut self,
@@ -148,7 +148,7 @@ pub fn bounded_forgetting<T: Real>(trace: T, max_trace: T, min: T) -> T {
     }
 }
 
-/// One measurement update of (P, φ̂): P ← P/μ, then the three rows of W[τ] = Y_f φ one after
+/// One measurement update of (P, φ̂): P ← P/μ, then the three rows of W\[τ\] = Y_f φ one after
 /// the other (three rank-one updates, no 3×3 inverse), row i with equation-error variance
 /// σᵢ²: k = Py, s = σᵢ² + yᵀk, φ̂ ← φ̂ + k(zᵢ − yᵀφ̂)/s, P ← P − kkᵀ/s. P stays exactly
 /// symmetric ((kᵢkⱼ)/s = (kⱼkᵢ)/s). In place, over plain slices (P's columns are its rows):

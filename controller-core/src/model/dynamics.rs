@@ -3,7 +3,7 @@
 //! M(θ) = B + p₁c₂A₁ + p₂c₂₃A₂ + p₃c₃A₃ with constant shape matrices Aₖ; each term depends
 //! on one angle combination qₖ (θ₂, θ₂+θ₃, θ₃) whose gradient is the constant vector dₖ.
 //! The Christoffel-symbol C of such a term applied to w is
-//! −½ sₖ [(dₖ·θ̇) Aₖw + (dₖ·w) Aₖθ̇ − (θ̇ᵀAₖw) dₖ], which is what [`coriolis_term`] returns.
+//! −½ sₖ [(dₖ·θ̇) Aₖw + (dₖ·w) Aₖθ̇ − (θ̇ᵀAₖw) dₖ], which is what `coriolis_terms` returns (for each k).
 
 use super::params::{ArmGeometry, DynamicParameters};
 use super::trig::JointTrig;
@@ -19,7 +19,7 @@ pub enum CoriolisForm {
     /// Christoffel symbols of the corrected M (default; see the notes).
     #[default]
     Christoffel,
-    /// The matrix printed in Section V: Christoffel + p₃s₃[θ̇]×, the same C θ̇.
+    /// The matrix printed in Section V: Christoffel + p₃s₃\[θ̇\]×, the same C θ̇.
     Paper,
 }
 
@@ -157,7 +157,7 @@ pub fn inertia_rate_times<T: Real>(
 
 /// C(θ, θ̇)ᵀ w, from the Christoffel symbols themselves (not from Ṁ − C): per term,
 /// Cₖᵀw = −½ sₖ [(dₖ·θ̇) Aₖw + (θ̇ᵀAₖw) dₖ − (dₖ·w) Aₖθ̇] (the transpose of the term in the
-/// module comment). The paper's form adds (p₃s₃[θ̇]×)ᵀ w = −p₃s₃ θ̇ × w.
+/// module comment). The paper's form adds (p₃s₃\[θ̇\]×)ᵀ w = −p₃s₃ θ̇ × w.
 pub fn coriolis_transpose_times<T: Real>(
     params: &DynamicParameters<T>,
     trig: &JointTrig<T>,

@@ -10,7 +10,7 @@
 //! | `list`, `show` | [`catalog`] |
 //! | `stability` | [`stability`] |
 //! | `sweep` | [`sweep`] |
-//! | `bench` | [`bench`] |
+//! | `bench` | [`bench`](mod@bench) |
 //! | `model` | [`model`] |
 
 pub mod bench;

@@ -1,4 +1,4 @@
-//! Batch identification from a log: W[τ] = Y_f φ stacked over every row, solved by weighted
+//! Batch identification from a log: W\[τ\] = Y_f φ stacked over every row, solved by weighted
 //! least squares with Huber weights (iteratively reweighted), with standard deviations that
 //! allow for the filter's correlation of neighbouring rows.
 //!
@@ -25,7 +25,7 @@ use nalgebra::{SMatrix, SymmetricEigen, Vector3};
 
 type Square = SMatrix<f64, PARAMETER_COUNT, PARAMETER_COUNT>;
 
-/// One settled log row: (t, Y_f, W[τ]).
+/// One settled log row: (t, Y_f, W\[τ\]).
 pub type FilteredRow = (f64, RegressorMatrix<f64>, Vector3<f64>);
 
 /// Settings of [`identify`].
@@ -103,7 +103,7 @@ pub fn smoothed_velocity(dtheta: &[[f64; 3]], half_width: usize) -> Vec<[f64; 3]
         .collect()
 }
 
-/// (Y_f, W[τ]) for every row of `log` once the filter has settled.
+/// (Y_f, W\[τ\]) for every row of `log` once the filter has settled.
 pub fn filtered_rows(
     log: &Log,
     geometry: &ArmGeometry<f64>,
@@ -286,7 +286,7 @@ pub fn identify(log: &Log, options: &BatchOptions) -> Result<BatchResult, String
     })
 }
 
-/// Filtered torque prediction of φ on a log: per joint the RMS of W[τ] − Y_f φ and of W[τ].
+/// Filtered torque prediction of φ on a log: per joint the RMS of W\[τ\] − Y_f φ and of W\[τ\].
 pub fn prediction_error(
     log: &Log,
     geometry: &ArmGeometry<f64>,

@@ -63,9 +63,9 @@ pub struct ParameterRow {
 pub struct ValidationRow {
     /// Scenario.
     pub run: String,
-    /// RMS W[τ] per joint, N·m.
+    /// RMS W\[τ\] per joint, N·m.
     pub rms_torque: [f64; 3],
-    /// RMS(W[τ] − Y_f φ̂)/RMS(W[τ]) per joint, identified φ̂.
+    /// RMS(W\[τ\] − Y_f φ̂)/RMS(W\[τ\]) per joint, identified φ̂.
     pub identified: [f64; 3],
     /// The same with the true φ (what noise alone leaves).
     pub truth: [f64; 3],

@@ -215,7 +215,7 @@ pub fn estimate(pcs: &[u32], next: u32, d: &Disassembly, m: &Model) -> Result<Es
     estimate_with_costs(pcs, next, d, m).map(|(e, _)| e)
 }
 
-/// [`estimate`], and the cycles (fetch stalls included) of each instruction of `pcs`.
+/// `estimate`, and the cycles (fetch stalls included) of each instruction of `pcs`.
 pub fn estimate_with_costs(
     pcs: &[u32],
     next: u32,
@@ -500,7 +500,7 @@ pub fn breakdown(pcs: &[u32], d: &Disassembly) -> BTreeMap<Part, u64> {
         .collect()
 }
 
-/// [`breakdown`] with the cycles of each part: part → (instructions, cycles).
+/// `breakdown` with the cycles of each part: part → (instructions, cycles).
 pub fn breakdown_costs(pcs: &[u32], costs: &[u64], d: &Disassembly) -> BTreeMap<Part, (u64, u64)> {
     // The project part of every address, in address order, carried over library lines.
     let mut part_at: BTreeMap<u32, Part> = BTreeMap::new();

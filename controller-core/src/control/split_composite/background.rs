@@ -141,7 +141,7 @@ impl<T: Real> CompositeBackground<T> {
         })
     }
 
-    /// The measurement update of (P, φ̂) by Y_f, W[τ] after P ← P/μ.
+    /// The measurement update of (P, φ̂) by Y_f, W\[τ\] after P ← P/μ.
     fn measurement_update(
         &mut self,
         estimate: &mut ParameterVector<T>,

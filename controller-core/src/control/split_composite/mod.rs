@@ -19,10 +19,10 @@
 //!
 //! Per block of h = N·T_s: φ̂ ← φ̂ + T_s·G·Σₖ Yₖᵀrₖ (the same sum of tracking terms the
 //! per-tick law applies one by one), then with the filtered block data the prediction part:
-//! −hκ G Y_fᵀ(Y_fφ̂ − W[τ]) for the gain G = Γ, or the least-squares measurement update (each
+//! −hκ G Y_fᵀ(Y_fφ̂ − W\[τ\]) for the gain G = Γ, or the least-squares measurement update (each
 //! row weighted 1/σ² = hκ, forgetting per block e^{−h/memory}, bounded) for G = P. It is
 //! [`super::adaptation::Composite`]'s law with the tracking term applied once per block
-//! instead of once per tick and W preceded by the block average B (the identity W[B[τ]] =
+//! instead of once per tick and W preceded by the block average B (the identity W\[B\[τ\]\] =
 //! Y_f φ, hence the Lyapunov argument, is unchanged: see the block filter). What it costs: φ̂
 //! moves once per block, up to one block late.
 //!
