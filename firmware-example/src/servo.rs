@@ -85,6 +85,18 @@ pub struct ServoConfig {
     pub supervision: Option<Supervision>,
 }
 
+impl ServoConfig {
+    /// The same without the supervisor's frozen-reading check: for encoders without noise (a
+    /// simulated rig), where a still joint repeats its reading and the check, which needs
+    /// sensor noise, would take it for a stuck sensor.
+    pub fn for_noise_free_encoders(mut self) -> Self {
+        if let Some(s) = self.supervision.as_mut() {
+            s.supervisor.frozen_time = None;
+        }
+        self
+    }
+}
+
 /// Where the loop is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]

@@ -327,6 +327,23 @@ pub struct Rig<T: Real> {
     pub brake_commanded: u32,
 }
 
+/// The shaft offsets of the host tests' rigs, rad: the encoders' zero is not the joint's, so
+/// homing has something to take out.
+pub const TEST_SHAFT_OFFSETS: [f32; 3] = [0.7, -2.1, 3.0];
+
+impl Rig<f64> {
+    /// The paper's arm at rest at `theta` (rad), with [`TEST_SHAFT_OFFSETS`] and one RK4 step
+    /// per servo period: the rig of the host tests.
+    pub fn paper_at(theta: [f32; 3]) -> Self {
+        Self::at_rest(
+            Plant::<f64>::paper(),
+            Vector3::from(theta.map(f64::from)),
+            TEST_SHAFT_OFFSETS,
+            1,
+        )
+    }
+}
+
 impl<T: Real> Rig<T> {
     /// `plant` at rest at `theta`, at time 0.
     pub fn at_rest(plant: Plant<T>, theta: Vector3<T>, shaft_offsets: [f32; 3], substeps: u32) -> Self {

@@ -4,7 +4,6 @@
 
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
-use controller_core::plant::Plant;
 use controller_core::stability::ActuationDelay;
 use controller_core::{ArmGeometry, Circle, Joint, Trajectory};
 use firmware_example::board;
@@ -44,20 +43,13 @@ fn setup_with(
     supervised: bool,
 ) -> (Servo, Rig<f64>) {
     let home = board::HOME;
-    let rig = Rig::at_rest(
-        Plant::<f64>::paper(),
-        Vector3::from(home.map(f64::from)),
-        [0.7, -2.1, 3.0],
-        1,
-    );
+    let rig = Rig::paper_at(home);
     let mut config = board::servo_config(rate_hz, u32::MAX, ActuationDelay::None);
     config.velocity_bandwidth = velocity_bandwidth;
     // These encoders have no noise: a still joint repeats its reading, which the
     // supervisor's frozen-reading check would take for a stuck sensor (it needs noise; see
     // tests/hil_faults.rs for the supervised runs with noise).
-    if let Some(s) = config.supervision.as_mut() {
-        s.supervisor.frozen_time = None;
-    }
+    config = config.for_noise_free_encoders();
     if !supervised {
         config.supervision = None;
     }

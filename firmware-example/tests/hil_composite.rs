@@ -5,7 +5,6 @@
 
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
-use controller_core::plant::Plant;
 use controller_core::stability::ActuationDelay;
 use controller_core::{
     AdaptationConfig, ArmGeometry, Circle, CompositeBackground, CompositeConfig, ParameterLaw,
@@ -33,17 +32,10 @@ fn run<L: ParameterLaw<f32>>(
     ),
 ) -> (f64, State, u32) {
     let home = board::HOME;
-    let mut rig = Rig::at_rest(
-        Plant::<f64>::paper(),
-        Vector3::from(home.map(f64::from)),
-        [0.7, -2.1, 3.0],
-        1,
-    );
+    let mut rig = Rig::paper_at(home);
     let mut config = board::servo_config(RATE_HZ, u32::MAX, ActuationDelay::None);
     // Noise-free encoders: the frozen-reading check needs noise (tests/hil.rs).
-    if let Some(s) = config.supervision.as_mut() {
-        s.supervisor.frozen_time = None;
-    }
+    config = config.for_noise_free_encoders();
     let mut servo = ServoLoop::new(
         config,
         law,

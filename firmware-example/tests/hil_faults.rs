@@ -11,7 +11,7 @@
 
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
-use controller_core::plant::{ForcePulse, Plant, TorqueLoss, Wall};
+use controller_core::plant::{ForcePulse, TorqueLoss, Wall};
 use controller_core::stability::ActuationDelay;
 use controller_core::supervision::{Event, EventKind, SensorFault};
 use controller_core::{ArmGeometry, Circle, Joint, Trajectory};
@@ -76,17 +76,9 @@ struct Hil {
 /// (without noise the frozen-reading check is turned off).
 fn hil(mut config: ServoConfig, noise: u16) -> Hil {
     if noise == 0 {
-        if let Some(s) = config.supervision.as_mut() {
-            s.supervisor.frozen_time = None;
-        }
+        config = config.for_noise_free_encoders();
     }
-    let rig = Rig::at_rest(
-        Plant::<f64>::paper(),
-        Vector3::from(board::HOME.map(f64::from)),
-        [0.7, -2.1, 3.0],
-        1,
-    )
-    .with_brake(BRAKE_PERIODS);
+    let rig = Rig::paper_at(board::HOME).with_brake(BRAKE_PERIODS);
     let mut encoders = sim_encoders(board::encoder());
     *encoders.0.spi_mut() = SimEncoder::new().with_noise(noise, 1);
     *encoders.1.spi_mut() = SimEncoder::new().with_noise(noise, 2);

@@ -7,7 +7,6 @@
 
 use controller_core::model::dynamics::inertia;
 use controller_core::model::trig::JointTrig;
-use controller_core::plant::Plant;
 use controller_core::stability::{observer_gain_limit, smallest_eigenvalue, ActuationDelay};
 use controller_core::{Circle, DynamicParameters, Trajectory};
 use firmware_example::board;
@@ -28,12 +27,7 @@ fn run(bandwidth: f32) -> (bool, f64) {
     // boundary (over-speed) before the tracking error shows it, and these noise-free
     // encoders would look frozen to it.
     config.supervision = None;
-    let mut rig = Rig::at_rest(
-        Plant::<f64>::paper(),
-        Vector3::from(board::HOME.map(f64::from)),
-        [0.7, -2.1, 3.0],
-        1,
-    );
+    let mut rig = Rig::paper_at(board::HOME);
     let mut servo = ServoLoop::new(
         config,
         board::adaptation(),

@@ -5,7 +5,6 @@
 //! a reaction is Stop0; a supervision that does not fit the loop is refused by name. (What
 //! the faults do to the arm is `tests/hil_faults.rs`.)
 
-use controller_core::plant::Plant;
 use controller_core::stability::ActuationDelay;
 use controller_core::supervision::{EventKind, ReactionKind};
 use controller_core::{Circle, ConfigError, Joint};
@@ -67,21 +66,13 @@ type Servo = board::Servo<SimEncoders, Logged, Circle<f32>>;
 fn config() -> ServoConfig {
     let mut c = board::servo_config(10_000.0, u32::MAX, ActuationDelay::None);
     // Noise-free encoders: no frozen-reading check (it needs sensor noise).
-    if let Some(s) = c.supervision.as_mut() {
-        s.supervisor.frozen_time = None;
-    }
+    c = c.for_noise_free_encoders();
     c
 }
 
 fn build(config: ServoConfig) -> (Servo, Rig<f64>, Rc<RefCell<Vec<Call>>>) {
     let log = Rc::new(RefCell::new(Vec::new()));
-    let rig = Rig::at_rest(
-        Plant::<f64>::paper(),
-        Vector3::from(board::HOME.map(f64::from)),
-        [0.7, -2.1, 3.0],
-        1,
-    )
-    .with_brake(300);
+    let rig = Rig::paper_at(board::HOME).with_brake(300);
     let drives = Logged {
         drives: WithBrake {
             motors: sim_motors(board::motor(), board::PWM_MAX),

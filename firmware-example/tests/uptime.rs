@@ -6,7 +6,6 @@
 
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
-use controller_core::plant::Plant;
 use controller_core::stability::ActuationDelay;
 use controller_core::{ArmGeometry, Circle, Recurrence, Trajectory};
 use firmware_example::board;
@@ -24,17 +23,10 @@ const DAY_TICKS: u64 = 86_400 * 10_000;
 /// max true ‖e‖ over 10–20 s of a 20 s run whose clock starts at tick `start`, the arm at
 /// rest at `pose` (the encoders homed there).
 fn max_error(start: u64, pose: [f32; 3]) -> f64 {
-    let rig = Rig::at_rest(
-        Plant::<f64>::paper(),
-        Vector3::from(pose.map(f64::from)),
-        [0.7, -2.1, 3.0],
-        1,
-    );
+    let rig = Rig::paper_at(pose);
     let mut config = board::servo_config(RATE_HZ as f32, u32::MAX, ActuationDelay::None);
     // Noise-free encoders: the supervisor's frozen-reading check needs sensor noise.
-    if let Some(s) = config.supervision.as_mut() {
-        s.supervisor.frozen_time = None;
-    }
+    config = config.for_noise_free_encoders();
     let mut servo: Servo = ServoLoop::new(
         config,
         board::adaptation(),

@@ -8,7 +8,6 @@
 //! transmit queue, the output buffer is bounded: telemetry that does not fit is dropped
 //! and counted as an overflow.
 
-use controller_core::plant::Plant;
 use controller_core::stability::ActuationDelay;
 use controller_core::{Adaptive, AnySubTask, Asymptotic, Circle, Joint, JointTarget};
 use firmware_example::board;
@@ -22,7 +21,6 @@ use firmware_example::sim::{sim_encoders, sim_motors, Rig, SimEncoders, SimMotor
 use firmware_example::storage::ram::RamFlash;
 use firmware_example::storage::{fingerprint, FlashStore, ParameterStore};
 use firmware_example::ServoLoop;
-use nalgebra::Vector3;
 use std::io::{self, ErrorKind, Read, Write};
 use std::net::{SocketAddr, TcpListener, TcpStream};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -83,18 +81,11 @@ impl Board {
     /// Boots on `flash`: the build's defaults, then the saved image if it is valid.
     pub fn boot(flash: Flash) -> Self {
         let home = board::HOME;
-        let rig = Rig::at_rest(
-            Plant::<f64>::paper(),
-            Vector3::from(home.map(f64::from)),
-            [0.7, -2.1, 3.0],
-            1,
-        );
+        let rig = Rig::paper_at(home);
         let mut config = board::servo_config(RATE_HZ, u32::MAX, ActuationDelay::None);
         // The emulated encoders have no noise: the supervisor's frozen-reading check (it
         // needs sensor noise) would take a still joint for a stuck sensor.
-        if let Some(s) = config.supervision.as_mut() {
-            s.supervisor.frozen_time = None;
-        }
+        config = config.for_noise_free_encoders();
         let subtask = AnySubTask::JointTarget(JointTarget {
             joint: Joint::Second,
             target: 1.0,

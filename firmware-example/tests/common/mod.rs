@@ -5,7 +5,6 @@
 
 use controller_core::model::kinematics::Kinematics;
 use controller_core::model::trig::JointTrig;
-use controller_core::plant::Plant;
 use controller_core::stability::ActuationDelay;
 use controller_core::{Adaptive, AnySubTask, Asymptotic, Circle, Joint, JointTarget, Trajectory};
 use firmware_example::board;
@@ -71,12 +70,7 @@ impl Bench {
 
     pub fn with_flash(flash: Flash) -> Self {
         let home = board::HOME;
-        let rig = Rig::at_rest(
-            Plant::<f64>::paper(),
-            Vector3::from(home.map(f64::from)),
-            [0.7, -2.1, 3.0],
-            1,
-        );
+        let rig = Rig::paper_at(home);
         let subtask = AnySubTask::JointTarget(JointTarget {
             joint: Joint::Second,
             target: 1.0,
@@ -84,9 +78,7 @@ impl Bench {
         let mut config = board::servo_config(RATE_HZ, u32::MAX, ActuationDelay::None);
         // Noise-free encoders: a still joint repeats its reading, which the supervisor's
         // frozen-reading check (it needs sensor noise) would take for a stuck sensor.
-        if let Some(s) = config.supervision.as_mut() {
-            s.supervisor.frozen_time = None;
-        }
+        config = config.for_noise_free_encoders();
         let mut servo = ServoLoop::new(
             config,
             board::adaptation(),
