@@ -221,39 +221,6 @@ fn split_model<T: controller_core::scalar::Real>(n: Option<u32>) -> ModelKnowled
     }
 }
 
-/// Set 2 at 10 kHz for 50 s with `model` (the background served right after each step, as
-/// host-sim does): max ‖e‖ after 10 s, and ‖φ̂ − φ‖/‖φ‖ without f_d2 at the end (θ₂ is held:
-/// f_d2 is not excited).
-fn set2_run<T: controller_core::scalar::Real>(model: ModelKnowledge<T>) -> (f64, f64) {
-    let mut spec = ControllerSpec::<T>::paper_adaptive(T::lit(PERIOD));
-    spec.model = model;
-    let mut ctl = AnyController::new(spec).expect("valid");
-    let mut background = ctl.composite_background();
-    let circle = Circle::<T>::paper();
-    let mut x = SVector::<f64, 6>::from([0.1, 0.5, 1.5, 0.0, 0.0, 0.0]);
-    let mut worst = 0.0f64;
-    for k in 0..500_000usize {
-        let t = k as f64 * PERIOD;
-        let (q, qd) = split(&x);
-        let out = ctl
-            .step(&q.map(T::lit), &qd.map(T::lit), &circle.sample(T::lit(t)))
-            .expect("step");
-        if let Some(b) = background.as_mut() {
-            ctl.serve_background(b).expect("background");
-        }
-        if t >= 10.0 {
-            worst = worst.max(out.task_error.map(|v| v.to_f64()).norm());
-        }
-        let tau = out.torque.map(|v| v.to_f64());
-        x = rk4(&|_t, s: &SVector<f64, 6>| plant_rhs(s, &tau), t, &x, PERIOD);
-    }
-    let mut tilde = ctl.parameters().map(|v| v.to_f64()) - params().to_vector();
-    let mut truth = params().to_vector();
-    tilde[7] = 0.0;
-    truth[7] = 0.0;
-    (worst, tilde.norm() / truth.norm())
-}
-
 #[test]
 fn split_composite_tracks_set_2_better_than_the_plain_law() {
     // The target (tracking no worse than the plain law on the paper's scenario) with

@@ -125,3 +125,36 @@ pub fn exciting() -> FourierTrajectory<f64> {
 
 /// The state on the exciting trajectory's start that has no task error: θ(0) of excite.toml.
 pub const EXCITE_START: [f64; 3] = [0.1, 0.5, 1.5];
+
+/// Set 2 at 10 kHz (the paper's circle, sub-task θ₂ → 1, φ̂(0) = 0) for 50 s with `model` (a
+/// split composite law's background served right after each step, as host-sim does): max ‖e‖
+/// after 10 s, and ‖φ̂ − φ‖/‖φ‖ without f_d2 at the end (θ₂ is held: f_d2 is not excited).
+pub fn set2_run<T: controller_core::scalar::Real>(model: ModelKnowledge<T>) -> (f64, f64) {
+    let mut spec = ControllerSpec::<T>::paper_adaptive(T::lit(1e-4));
+    spec.model = model;
+    let mut ctl = AnyController::new(spec).expect("valid");
+    let mut background = ctl.composite_background();
+    let circle = Circle::<T>::paper();
+    let mut x = SVector::<f64, 6>::from([0.1, 0.5, 1.5, 0.0, 0.0, 0.0]);
+    let mut worst = 0.0f64;
+    for k in 0..500_000usize {
+        let t = k as f64 * 1e-4;
+        let (q, qd) = split(&x);
+        let out = ctl
+            .step(&q.map(T::lit), &qd.map(T::lit), &circle.sample(T::lit(t)))
+            .expect("step");
+        if let Some(b) = background.as_mut() {
+            ctl.serve_background(b).expect("background");
+        }
+        if t >= 10.0 {
+            worst = worst.max(out.task_error.map(|v| v.to_f64()).norm());
+        }
+        let tau = out.torque.map(|v| v.to_f64());
+        x = rk4(&|_t, s: &SVector<f64, 6>| plant_rhs(s, &tau), t, &x, 1e-4);
+    }
+    let mut tilde = ctl.parameters().map(|v| v.to_f64()) - params().to_vector();
+    let mut truth = params().to_vector();
+    tilde[7] = 0.0;
+    truth[7] = 0.0;
+    (worst, tilde.norm() / truth.norm())
+}
