@@ -18,8 +18,8 @@ use crate::plant::ArmParams;
 use crate::supervision::SupervisorSpec;
 use controller_core::plant::Plant;
 use controller_core::{
-    AnyController, AnySubTask, AnyTrajectory, Composite, ConfigError, ControllerSpec, ExactModel,
-    ModelKnowledge, ParameterLaw, SubTask,
+    AnyController, AnySubTask, AnyTrajectory, ConfigError, ControllerSpec, ExactModel, ModelKnowledge,
+    ParameterLaw, SubTask,
 };
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -542,7 +542,7 @@ impl Scenario {
                     let inner = field.trim_start_matches("controller.model.");
                     (format!("controller.model.composite.adaptation.{inner}"), message)
                 })?;
-                Composite::new(*adaptation, *prediction).validate()
+                prediction.validate_with(adaptation)
             }
         }
         .map_err(|e| refused("controller", e))?;

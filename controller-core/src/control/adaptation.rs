@@ -436,6 +436,18 @@ impl<T: Real> CompositeConfig<T> {
         Ok(())
     }
 
+    /// [`Self::validate`], and P(0) = Γ of `adaptation` inside the least-squares gain's trace
+    /// bound.
+    pub fn validate_with(&self, adaptation: &AdaptationConfig<T>) -> Result<(), ConfigError> {
+        self.validate()?;
+        match &self.least_squares_gain {
+            Some(g) if adaptation.gamma.sum() > g.max_trace => Err(ConfigError::Inconsistent(
+                "model.composite.prediction.least_squares_gain.max_trace",
+            )),
+            _ => Ok(()),
+        }
+    }
+
     /// 7/λ, s: after this the filter's start-up mismatch is down to e⁻⁷ and the prediction
     /// term is switched on (the sampled law counts ticks; a continuous-time simulation uses
     /// this time).
@@ -638,14 +650,7 @@ impl<T: Real> ParameterLaw<T> for Composite<T> {
 
     fn validate(&self) -> Result<(), ConfigError> {
         self.adaptive.validate()?;
-        self.composite.validate()?;
-        match &self.composite.least_squares_gain {
-            // P(0) = Γ must lie inside the bound.
-            Some(g) if self.adaptive.config.gamma.sum() > g.max_trace => Err(ConfigError::Inconsistent(
-                "model.composite.prediction.least_squares_gain.max_trace",
-            )),
-            _ => Ok(()),
-        }
+        self.composite.validate_with(self.adaptive.config())
     }
 
     fn prepare(&mut self, config: &ControllerConfig<T>) -> Result<(), ConfigError> {

@@ -10,19 +10,6 @@ use crate::identification::recursive_least_squares::{absorb, bounded_forgetting,
 use crate::model::params::ParameterVector;
 use crate::scalar::{all_finite, Real};
 
-/// P(0) = Γ must lie inside the least-squares gain's trace bound.
-pub(super) fn validate_gain<T: Real>(
-    adaptation: &AdaptationConfig<T>,
-    composite: &CompositeConfig<T>,
-) -> Result<(), ConfigError> {
-    match &composite.least_squares_gain {
-        Some(g) if adaptation.gamma.sum() > g.max_trace => Err(ConfigError::Inconsistent(
-            "model.composite.prediction.least_squares_gain.max_trace",
-        )),
-        _ => Ok(()),
-    }
-}
-
 /// The background half (see [`super`]): the block filter, the gain (Γ, or P of least
 /// squares) and the prediction update, turning each [`CompositeBlock`] into an
 /// [`EstimateIncrement`].
@@ -61,8 +48,7 @@ impl<T: Real> CompositeBackground<T> {
         config: &ControllerConfig<T>,
     ) -> Result<Self, ConfigError> {
         adaptation.validate()?;
-        composite.validate()?;
-        validate_gain(adaptation, composite)?;
+        composite.validate_with(adaptation)?;
         let field = "model.composite.prediction.background_ticks";
         let n = composite
             .background_ticks
@@ -109,7 +95,7 @@ impl<T: Real> CompositeBackground<T> {
         let inverse_ticks = if block.ticks == self.block_ticks {
             self.inverse_ticks
         } else {
-            // An overrun's merged block (see the module): the filter starts again from it.
+            // A block grown by an overrun (see the module): the filter starts again from it.
             self.filter.reset();
             self.restarts = self.restarts.saturating_add(1);
             T::one() / T::from_count(block.ticks)

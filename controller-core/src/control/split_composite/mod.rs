@@ -241,13 +241,13 @@ impl<T: Real> ParameterLaw<T> for SplitComposite<T> {
 
     fn validate(&self) -> Result<(), ConfigError> {
         self.adaptive.validate()?;
-        self.composite.validate()?;
-        if self.composite.background_ticks.is_none() {
-            return Err(ConfigError::Inconsistent(
+        self.composite.validate_with(self.adaptive.config())?;
+        match self.composite.background_ticks {
+            Some(_) => Ok(()),
+            None => Err(ConfigError::Inconsistent(
                 "model.composite.prediction.background_ticks",
-            ));
+            )),
         }
-        background::validate_gain(self.adaptive.config(), &self.composite)
     }
 
     fn prepare(&mut self, config: &ControllerConfig<T>) -> Result<(), ConfigError> {
