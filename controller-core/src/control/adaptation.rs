@@ -483,10 +483,9 @@ pub struct Composite<T: Real> {
     covariance: Covariance<T>,
     /// T_s, s.
     period: T,
-    /// μ_min = e^{−2T_s/memory}: the forgetting per measurement update while P is small.
-    forgetting: T,
-    /// 1/(2T_sκ): each row's equation-error variance in the discrete measurement update.
-    row_variance: T,
+    /// The measurement update's weights, for updates that stand for two periods (set by
+    /// `prepare` with the least-squares gain).
+    measurement: MeasurementWeights<T>,
 }
 
 impl<T: Real> Composite<T> {
@@ -500,8 +499,7 @@ impl<T: Real> Composite<T> {
             weight: -composite.prediction_weight,
             covariance: Covariance::from_diagonal(&adaptation.gamma),
             period: T::zero(),
-            forgetting: T::one(),
-            row_variance: T::one(),
+            measurement: MeasurementWeights::unprepared(),
         }
     }
 
@@ -566,7 +564,6 @@ impl<T: Real> Composite<T> {
     #[inline(always)]
     fn update_least_squares(
         &mut self,
-        gain: &LeastSquaresGain<T>,
         regressor: &Regressor<T>,
         filtered_error: &Vector3<T>,
         signals: &StepSignals<'_, T>,
@@ -596,23 +593,13 @@ impl<T: Real> Composite<T> {
             *x += r * self.period;
         }
         if !filter_tick && self.filter.settled() && self.composite.prediction_weight > T::zero() {
-            let forgetting = bounded_forgetting(self.covariance.trace(), gain.max_trace, self.forgetting);
-            let sample = self.filter.latest();
-            // In place (a 576-byte copy would sit on every composite step's stack). A refused
-            // update can leave P part-way: P is then reset to P(0) = Γ (covariance resetting)
-            // before the step reports the error, so a law that goes on is in a defined state.
-            let absorbed = measurement_update(
+            // In place (a 576-byte copy would sit on every composite step's stack).
+            self.measurement.update_out_of_line(
                 &mut self.covariance,
                 &mut estimate,
-                sample,
-                self.row_variance,
-                forgetting,
-            );
-            if absorbed.is_err() {
-                self.covariance.fill(T::zero());
-                self.covariance.set_diagonal(&self.adaptive.config.gamma);
-                return Err(StepError::Numerical);
-            }
+                self.filter.latest(),
+                &self.adaptive.config.gamma,
+            )?;
         }
         if !all_finite(estimate.iter().copied()) {
             return Err(StepError::Numerical);
@@ -624,25 +611,79 @@ impl<T: Real> Composite<T> {
     }
 }
 
-/// [`absorb`] of one filter sample. Not inlined: its 3×12 regressor and row temporaries then
-/// live in its own frame, not in that of every composite step (measured: the gain-Γ step's
-/// stack 752 B with them inlined).
-#[inline(never)]
-fn measurement_update<T: Real>(
-    covariance: &mut Covariance<T>,
-    estimate: &mut ParameterVector<T>,
-    sample: &CompactSample<T>,
+/// What one measurement update of composite adaptation's least-squares gain weighs with, for
+/// updates that each stand for `span` seconds: each row's equation-error variance
+/// σ² = 1/(span·κ), the forgetting μ_min = e^{−span/memory} while P is small, and tr_max.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct MeasurementWeights<T> {
     row_variance: T,
-    forgetting: T,
-) -> Result<(), crate::identification::error::IdentificationError> {
-    absorb(
-        covariance,
-        estimate,
-        &sample.regressor.matrix(),
-        &sample.torque,
-        [row_variance; 3],
-        forgetting,
-    )
+    min_forgetting: T,
+    max_trace: T,
+}
+
+impl<T: Real> MeasurementWeights<T> {
+    /// The weights of `gain` with prediction weight κ for updates `span` seconds apart.
+    pub(crate) fn new(gain: &LeastSquaresGain<T>, kappa: T, span: f64) -> Self {
+        let kappa = kappa.to_f64();
+        Self {
+            row_variance: T::lit(if kappa > 0.0 { 1.0 / (span * kappa) } else { 1.0 }),
+            min_forgetting: T::lit(libm::exp(-span / gain.memory.to_f64())),
+            max_trace: gain.max_trace,
+        }
+    }
+
+    /// Placeholders until the period is known (no update runs before `prepare`).
+    fn unprepared() -> Self {
+        Self {
+            row_variance: T::one(),
+            min_forgetting: T::one(),
+            max_trace: T::one(),
+        }
+    }
+
+    /// P ← P/μ (bounded-gain forgetting), then the measurement update of (P, φ̂) by Y_f, W\[τ\]
+    /// of `sample` ([`absorb`], each row weighted 1/σ²). A refused update can leave P part-way:
+    /// P is then reset to P(0) = diag(`prior`) (covariance resetting), so that a law that goes
+    /// on is in a defined state, and the error is returned. Inlined into its caller (the
+    /// background's job: measured 192 B less stack than a call); the servo-tick law calls
+    /// [`Self::update_out_of_line`].
+    #[inline(always)]
+    pub(crate) fn update(
+        &self,
+        covariance: &mut Covariance<T>,
+        estimate: &mut ParameterVector<T>,
+        sample: &CompactSample<T>,
+        prior: &ParameterVector<T>,
+    ) -> Result<(), StepError> {
+        let forgetting = bounded_forgetting(covariance.trace(), self.max_trace, self.min_forgetting);
+        let absorbed = absorb(
+            covariance,
+            estimate,
+            &sample.regressor.matrix(),
+            &sample.torque,
+            [self.row_variance; 3],
+            forgetting,
+        );
+        if absorbed.is_err() {
+            covariance.fill(T::zero());
+            covariance.set_diagonal(prior);
+            return Err(StepError::Numerical);
+        }
+        Ok(())
+    }
+    /// [`Self::update`] in a frame of its own: its 3×12 regressor and row temporaries then do
+    /// not sit in that of every composite step (measured: the gain-Γ step's stack 752 B with
+    /// them inlined).
+    #[inline(never)]
+    pub(crate) fn update_out_of_line(
+        &self,
+        covariance: &mut Covariance<T>,
+        estimate: &mut ParameterVector<T>,
+        sample: &CompactSample<T>,
+        prior: &ParameterVector<T>,
+    ) -> Result<(), StepError> {
+        self.update(covariance, estimate, sample, prior)
+    }
 }
 
 impl<T: Real> ParameterLaw<T> for Composite<T> {
@@ -668,13 +709,7 @@ impl<T: Real> ParameterLaw<T> for Composite<T> {
         self.covariance = Covariance::from_diagonal(&self.adaptive.config.gamma);
         if let Some(g) = &self.composite.least_squares_gain {
             let two_periods = 2.0 * config.sample_period.to_f64();
-            self.forgetting = T::lit(libm::exp(-two_periods / g.memory.to_f64()));
-            let kappa = self.composite.prediction_weight.to_f64();
-            self.row_variance = if kappa > 0.0 {
-                T::lit(1.0 / (two_periods * kappa))
-            } else {
-                T::one()
-            };
+            self.measurement = MeasurementWeights::new(g, self.composite.prediction_weight, two_periods);
         }
         Ok(())
     }
@@ -706,8 +741,8 @@ impl<T: Real> ParameterLaw<T> for Composite<T> {
         signals: &StepSignals<'_, T>,
         saturated: bool,
     ) -> Result<bool, StepError> {
-        if let Some(gain) = self.composite.least_squares_gain {
-            return self.update_least_squares(&gain, regressor, filtered_error, signals, saturated);
+        if self.composite.least_squares_gain.is_some() {
+            return self.update_least_squares(regressor, filtered_error, signals, saturated);
         }
         let term = self.filter.prediction_term(
             signals.trig,

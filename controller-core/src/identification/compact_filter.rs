@@ -189,6 +189,16 @@ pub struct CompactSample<T> {
     pub torque: Vector3<T>,
 }
 
+impl<T: Real> CompactSample<T> {
+    /// Composite adaptation's prediction term on this sample, `weight`·Y_fᵀ(Y_fφ̂ − W\[τ\]):
+    /// −κY_fᵀ(Y_fφ̂ − W\[τ\]) for `weight` = −κ, times the periods it stands for.
+    #[inline(always)]
+    pub fn prediction_term(&self, estimate: &ParameterVector<T>, weight: T) -> ParameterVector<T> {
+        let error = (self.regressor.times(estimate) - self.torque) * weight;
+        self.regressor.transpose_times(&error)
+    }
+}
+
 /// W\[τ\] = Y_f φ per tick, in fifteen filtered signals (see the module).
 ///
 /// A tick is [`Self::stage`] (or [`Self::prediction_term`], which stages) then
@@ -414,9 +424,7 @@ impl<T: Real> CompactFilter<T> {
         if filter_tick || !self.settled() {
             return ParameterVector::zeros();
         }
-        let y_f = &self.latest.regressor;
-        let error = (y_f.times(estimate) - self.latest.torque) * (weight + weight);
-        y_f.transpose_times(&error)
+        self.latest.prediction_term(estimate, weight + weight)
     }
 
     /// Y_f and W\[τ\] of the last staged filter tick.

@@ -1,12 +1,12 @@
 //! The background half of split composite adaptation: one call per block.
 
 use super::{CompositeBlock, EstimateIncrement};
-use crate::control::adaptation::{AdaptationConfig, CompositeConfig};
+use crate::control::adaptation::{AdaptationConfig, CompositeConfig, MeasurementWeights};
 use crate::control::config::ControllerConfig;
 use crate::error::{ConfigError, StepError};
 use crate::identification::block_filter::BlockFilter;
-use crate::identification::compact_filter::{CompactSample, SIGNALS};
-use crate::identification::recursive_least_squares::{absorb, bounded_forgetting, Covariance};
+use crate::identification::compact_filter::SIGNALS;
+use crate::identification::recursive_least_squares::Covariance;
 use crate::model::params::ParameterVector;
 use crate::scalar::{all_finite, Real};
 
@@ -16,7 +16,8 @@ use crate::scalar::{all_finite, Real};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CompositeBackground<T: Real> {
     gamma: ParameterVector<T>,
-    least_squares: bool,
+    /// The least-squares gain's measurement weights per block (`None`: the gain Γ).
+    measurement: Option<MeasurementWeights<T>>,
     filter: BlockFilter<T>,
     /// P (diag Γ, constant, with the gain Γ).
     covariance: Covariance<T>,
@@ -28,12 +29,6 @@ pub struct CompositeBackground<T: Real> {
     inverse_ticks: T,
     /// −hκ: the prediction term's weight per block with the gain Γ.
     prediction_step: T,
-    /// μ_min = e^{−h/memory} per block.
-    forgetting: T,
-    /// tr_max.
-    max_trace: T,
-    /// 1/(hκ): each row's equation-error variance in the measurement update.
-    row_variance: T,
     /// κ > 0.
     predicting: bool,
     restarts: u32,
@@ -57,22 +52,17 @@ impl<T: Real> CompositeBackground<T> {
         let filter = BlockFilter::new(composite.filter_bandwidth, T::lit(h))
             .map_err(|_| ConfigError::Inconsistent(field))?;
         let kappa = composite.prediction_weight.to_f64();
-        let (forgetting, max_trace) = match &composite.least_squares_gain {
-            Some(g) => (libm::exp(-h / g.memory.to_f64()), g.max_trace),
-            None => (1.0, T::one()),
-        };
         Ok(Self {
             gamma: adaptation.gamma,
-            least_squares: composite.least_squares_gain.is_some(),
+            measurement: composite
+                .least_squares_gain
+                .map(|g| MeasurementWeights::new(&g, composite.prediction_weight, h)),
             filter,
             covariance: Covariance::from_diagonal(&adaptation.gamma),
             period: config.sample_period,
             block_ticks: n,
             inverse_ticks: T::lit(1.0 / f64::from(n)),
             prediction_step: T::lit(-h * kappa),
-            forgetting: T::lit(forgetting),
-            max_trace,
-            row_variance: T::lit(if kappa > 0.0 { 1.0 / (h * kappa) } else { 1.0 }),
             predicting: kappa > 0.0,
             restarts: 0,
         })
@@ -103,19 +93,21 @@ impl<T: Real> CompositeBackground<T> {
         let means: [T; SIGNALS] = block.signals.map(|s| s * inverse_ticks);
         let sample = self.filter.step(&means, &(block.torque * inverse_ticks));
         let tracking = ParameterVector::from(block.tracking);
-        let rate = if self.least_squares {
-            self.covariance * tracking
-        } else {
-            self.gamma.component_mul(&tracking)
-        };
-        let mut estimate = block.estimate + rate * self.period;
-        if self.predicting && self.filter.settled() {
-            if self.least_squares {
-                self.measurement_update(&mut estimate, &sample)?;
-            } else {
-                let y = &sample.regressor;
-                let error = (y.times(&block.estimate) - sample.torque) * self.prediction_step;
-                estimate += self.gamma.component_mul(&y.transpose_times(&error));
+        let predicting = self.predicting && self.filter.settled();
+        let mut estimate = block.estimate;
+        match &self.measurement {
+            Some(weights) => {
+                estimate += self.covariance * tracking * self.period;
+                if predicting {
+                    weights.update(&mut self.covariance, &mut estimate, &sample, &self.gamma)?;
+                }
+            }
+            None => {
+                estimate += self.gamma.component_mul(&tracking) * self.period;
+                if predicting {
+                    let term = sample.prediction_term(&block.estimate, self.prediction_step);
+                    estimate += self.gamma.component_mul(&term);
+                }
             }
         }
         if !all_finite(estimate.iter().copied()) {
@@ -125,28 +117,6 @@ impl<T: Real> CompositeBackground<T> {
             delta: estimate - block.estimate,
             generation: block.generation,
         })
-    }
-
-    /// The measurement update of (P, φ̂) by Y_f, W\[τ\] after P ← P/μ.
-    fn measurement_update(
-        &mut self,
-        estimate: &mut ParameterVector<T>,
-        sample: &CompactSample<T>,
-    ) -> Result<(), StepError> {
-        let forgetting = bounded_forgetting(self.covariance.trace(), self.max_trace, self.forgetting);
-        let absorbed = absorb(
-            &mut self.covariance,
-            estimate,
-            &sample.regressor.matrix(),
-            &sample.torque,
-            [self.row_variance; 3],
-            forgetting,
-        );
-        if absorbed.is_err() {
-            self.covariance = Covariance::from_diagonal(&self.gamma);
-            return Err(StepError::Numerical);
-        }
-        Ok(())
     }
 
     /// P now (diag Γ, constant, with the gain Γ).
