@@ -24,7 +24,9 @@
 //! [`super::adaptation::Composite`]'s law with the tracking term applied once per block
 //! instead of once per tick and W preceded by the block average B (the identity W\[B\[τ\]\] =
 //! Y_f φ, hence the Lyapunov argument, is unchanged: see the block filter). What it costs: φ̂
-//! moves once per block, up to one block late.
+//! moves once per block, up to one block late. Under anti-windup the ticks with τ clipped add no
+//! Yᵀr, but the prediction part of their block still runs (its identity is about the clipped
+//! torque the arm received), where the per-tick law holds φ̂ entirely on such a tick.
 //!
 //! # Overruns
 //!
@@ -111,7 +113,7 @@ pub struct SplitComposite<T: Real> {
     composite: CompositeConfig<T>,
     /// g, m/s² (set by `prepare`).
     gravity: T,
-    /// N.
+    /// N (`composite.background_ticks`, unwrapped once for the tick).
     block_ticks: u32,
     sums: [Sums<T>; 2],
     /// Which of `sums` is being built: the second (`true`) or the first.
